@@ -26,6 +26,19 @@ if ! have_system_petsc || ! "$SYS_PY" -c "import venv, ensurepip" >/dev/null 2>&
         python3-petsc4py python3-mpi4py petsc-dev python3-venv python3-pip openmpi-bin
 fi
 
+# An optimized BLAS under MUMPS and CHOLMOD: Debian's PETSc links the generic libblas.so.3,
+# which is the reference BLAS unless another provider is installed (measured: numeric
+# Cholesky 2.2x faster with OpenBLAS, 64k dofs). Speed only, so a failure is a warning.
+if ! readlink -f /usr/lib/x86_64-linux-gnu/libblas.so.3 /usr/lib/*/libblas.so.3 2>/dev/null | grep -qi -e openblas -e blis -e mkl; then
+    echo "setup: installing OpenBLAS (apt) for the sparse direct solvers"
+    SUDO=""; [ "$(id -u)" -ne 0 ] && SUDO="sudo"
+    export DEBIAN_FRONTEND=noninteractive
+    if ! $SUDO apt-get install -y -q --no-install-recommends libopenblas0-pthread \
+        && ! { $SUDO apt-get update -q && $SUDO apt-get install -y -q --no-install-recommends libopenblas0-pthread; }; then
+        echo "setup: warning: OpenBLAS not installed; the direct solvers run on the reference BLAS (about 2x slower)" >&2
+    fi
+fi
+
 if [ ! -x "$VENV/bin/python" ]; then
     echo "setup: creating $VENV from $SYS_PY (--system-site-packages)"
     "$SYS_PY" -m venv --system-site-packages "$VENV"

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 from petsc4py import PETSc
 
-from .assembly import INT, add_element_matrices, p1_gradients, scatter_add
+from .assembly import INT, ElementScatter, p1_gradients, scatter_add
 
 _MASS = (np.ones((3, 3)) + np.eye(3)) / 12.0  # int N_i N_j / area
 
@@ -29,6 +29,7 @@ class DamageOperator:
         self.Mrow = self.area / 3.0                                                 # int N_i
         self.dofs = space_d.cell_dofs(lm.tri[self.cells]).astype(INT)
         self.nloc = space_d.nlocal_dofs
+        self.scatter = ElementScatter(self.dofs, self.nloc)
         self.Gc = np.asarray(Gc, float)
         self.ell = np.asarray(ell, float)
         if model == "AT2":
@@ -73,7 +74,7 @@ class DamageOperator:
     def add_hessian(self, A: PETSc.Mat, psi: np.ndarray) -> None:
         cm, cg, _ = self._coef()
         H = (2.0 * psi + cm)[:, None, None] * self.M + cg[:, None, None] * self.Kg
-        add_element_matrices(A, self.dofs, H)
+        self.scatter.add(A, H)
 
     def rhs_history(self, psi: np.ndarray) -> np.ndarray:
         """Right-hand side of the linear AT2 equation: the gradient at d = 0, negated."""

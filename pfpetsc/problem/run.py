@@ -193,6 +193,7 @@ def run_scene(scene, out_dir, restart: bool = False, verbosity: int = 1, comm=No
         loop["wall_before_now"] = loop["wall_before"] + time.perf_counter() - t_start
         with phase("checkpoint"):
             snap = sim.snapshot()
+            sim.fresh_preconditioners()
             err = ""
             if rank == 0:
                 try:

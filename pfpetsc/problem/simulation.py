@@ -97,6 +97,15 @@ class Simulation:
             g.H = np.asarray(a["H"])[lm.tri_source][g.cells].copy()
             g.commit()
 
+    def fresh_preconditioners(self) -> None:
+        """Rebuild the u- and d-preconditioners at their next solve, as a run restarted
+        from this state does: with reused preconditioners the iterates depend on when the
+        last one was built (at the solver tolerances), and a restart has to continue the
+        same sequence of numbers to give the same results."""
+        self.disp.solver.pc.invalidate()
+        if self.dmg is not None and hasattr(self.dmg.solver, "pc"):
+            self.dmg.solver.pc.invalidate()
+
     def step(self, strain: float):
         """Solve at `strain` (not yet accepted: the stepper may restore and retry)."""
         self.disp.set_load(strain * self.half_cell)

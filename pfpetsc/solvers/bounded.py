@@ -4,41 +4,60 @@ from __future__ import annotations
 
 from petsc4py import PETSc
 
-from .newton import DIRECT_LIMIT
 from .petsc_opts import SolverError, reason_name, set_defaults
+from .reuse import REBUILD_ITS, PreconditionerReuse
 
 
 class LinearDamageSolver:
-    """(2H + Gc/l) d - Gc l lap d = 2H: SPD, one KSP solve per staggered iteration."""
+    """(2H + Gc/l) d - Gc l lap d = 2H: SPD, one KSP solve per staggered iteration.
+
+    CG from the previous d on a preconditioner kept across solves (solvers/reuse.py): the
+    operator changes only through the history field."""
 
     def __init__(self, comm, A: PETSc.Mat, prefix: str = "d_"):
-        # Direct Cholesky for small problems; CG + BoomerAMG above. GAMG's default Chebyshev
-        # smoother gave DIVERGED_INDEFINITE_PC here once the history field varied by orders
-        # of magnitude near a debond (measured on the paper-sized quarter mesh).
-        if A.getSize()[0] <= DIRECT_LIMIT:
-            opts = {"ksp_type": "preonly", "pc_type": "cholesky",
-                    "pc_factor_mat_solver_type": "mumps"}
-        else:
-            opts = {"ksp_type": "cg", "pc_type": "hypre", "pc_hypre_type": "boomeramg",
-                    "ksp_rtol": 1e-10, "ksp_atol": 1e-14}
+        # CG + Jacobi: the operator is a mass matrix (weighted by 2H + Gc/l) plus Gc l times
+        # a stiffness, so with h ~ l its condition number is that of a mass matrix scaled by
+        # (l/h)^2 and Jacobi absorbs the orders of magnitude H varies by near a crack
+        # (measured at 32k dofs: 40-100 iterations, 10 ms a solve, against 60-100 ms for a
+        # reused MUMPS factor; every rank count alike). GAMG's default Chebyshev smoother
+        # gave DIVERGED_INDEFINITE_PC here near a debond.
+        opts = {"ksp_type": "cg", "pc_type": "jacobi", "ksp_rtol": 1e-10, "ksp_atol": 1e-14,
+                "ksp_max_it": 10000, "pc_rebuild_its": REBUILD_ITS}
         set_defaults(prefix, opts)
+        self.A = A
+        self.pc = PreconditionerReuse(A, prefix)
         self.ksp = PETSc.KSP().create(comm=comm)
         self.ksp.setOptionsPrefix(prefix)
-        self.ksp.setOperators(A)
+        self.ksp.setOperators(A, self.pc.P)
         self.ksp.setFromOptions()
-        self.stats = {"solves": 0, "linear": 0}
+        self.ksp.setInitialGuessNonzero(self.pc.enabled)
+        self._x0 = A.createVecLeft()
+        self.stats = {"solves": 0, "linear": 0, "retries": 0}
 
     def solve(self, b: PETSc.Vec, x: PETSc.Vec) -> int:
-        self.ksp.setOperators(self.ksp.getOperators()[0])  # the matrix was re-assembled
-        self.ksp.solve(b, x)
-        r = self.ksp.getConvergedReason()
-        its = self.ksp.getIterationNumber()
-        self.stats["solves"] += 1
-        self.stats["linear"] += its
+        """Solve A x = b in place (x: the initial guess); A was re-assembled."""
+        fresh = self.pc.update(self.A, self.ksp.getIterationNumber())
+        x.copy(self._x0)
+        r, its = self._solve(b, x)
+        if r <= 0 and not fresh:
+            self.stats["retries"] += 1    # the old preconditioner may be what failed
+            self.pc.invalidate()
+            self.pc.update(self.A, 0)
+            self._x0.copy(x)
+            r, its2 = self._solve(b, x)
+            its += its2
         if r <= 0:
             raise SolverError("damage (KSP d_)", reason_name(PETSc.KSP.ConvergedReason, r),
                               f"after {its} iterations")
         return its
+
+    def _solve(self, b, x):
+        self.ksp.setOperators(self.A, self.pc.P)
+        self.ksp.solve(b, x)
+        its = self.ksp.getIterationNumber()
+        self.stats["solves"] += 1
+        self.stats["linear"] += its
+        return self.ksp.getConvergedReason(), its
 
 
 class BoundedDamageSolver:

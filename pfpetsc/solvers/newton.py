@@ -4,6 +4,7 @@ from __future__ import annotations
 from petsc4py import PETSc
 
 from .petsc_opts import SolverError, reason_name, set_defaults
+from .reuse import REBUILD_ITS, PreconditionerReuse
 
 # Direct MUMPS Cholesky (the tangent is symmetric: the contact branch is frozen within a
 # solve) below this many global dofs, CG + GAMG with the rigid-body near-null space above;
@@ -12,26 +13,34 @@ from .petsc_opts import SolverError, reason_name, set_defaults
 DIRECT_LIMIT = 200_000
 
 
-def default_options(nglobal: int, atol: float) -> dict:
+def default_options(nglobal: int, atol: float, nranks: int = 1) -> dict:
     # snes_max_it 300, not 50: in the failure cascade of the onset step on the paper mesh
     # (h = l/2) Newton converges, but slowly (measured: with 50 every crossing of the onset
     # failed and the run ended at min_step; with 300 the run finishes in 151 s, 1016
     # Newton iterations in 287 u-solves).
     opts = {"snes_type": "newtonls", "snes_linesearch_type": "bt", "snes_rtol": 1e-9,
-            "snes_atol": atol, "snes_stol": 1e-14, "snes_max_it": 300}
+            "snes_atol": atol, "snes_stol": 1e-14, "snes_max_it": 300,
+            "ksp_type": "cg", "ksp_rtol": 1e-10, "pc_rebuild_its": REBUILD_ITS}
     if nglobal <= DIRECT_LIMIT:
-        opts.update({"ksp_type": "preonly", "pc_type": "cholesky",
-                     "pc_factor_mat_solver_type": "mumps"})
+        # CG on a (possibly old) factor: with a fresh one it stops after one iteration.
+        # CHOLMOD on one rank: its triangular solves take half the time of MUMPS's (13
+        # against 29 ms at 64k dofs, this machine), and with a reused factor those are
+        # most of the linear algebra; MUMPS where the matrix is distributed.
+        opts.update({"pc_type": "cholesky", "ksp_max_it": 60,
+                     "pc_factor_mat_solver_type": "cholmod" if nranks == 1 else "mumps"})
     else:
-        opts.update({"ksp_type": "cg", "pc_type": "gamg", "ksp_rtol": 1e-10,
-                     "pc_gamg_threshold": 0.0, "mg_levels_ksp_max_it": 2})
+        opts.update({"pc_type": "gamg", "pc_gamg_threshold": 0.0, "mg_levels_ksp_max_it": 2})
     return opts
 
 
 class NewtonSolver:
     """Owns one SNES, its Jacobian and residual vectors; built once, reused every solve.
 
-    `problem` provides residual(x, f) and jacobian(x, A) on global vectors.
+    `problem` provides residual(x, f) and jacobian(x, A) on global vectors. The
+    preconditioner is reused across solves while the Krylov solver converges quickly on
+    it (see REBUILD_ITS); a solve that fails on an old preconditioner is repeated once
+    with a fresh one at every Newton iteration, so reuse never turns a solvable step
+    into a failed one.
     """
 
     def __init__(self, comm, problem, A: PETSc.Mat, prefix: str = "u_", atol: float = 1e-10,
@@ -39,34 +48,45 @@ class NewtonSolver:
         self.problem = problem
         self.A = A
         self.f = A.createVecLeft()
-        set_defaults(prefix, default_options(A.getSize()[0], atol))
+        self._x0 = A.createVecLeft()
+        set_defaults(prefix, default_options(A.getSize()[0], atol, A.getComm().getSize()))
+        self.pc = PreconditionerReuse(A, prefix, near_null)
+        self.reuse = self.pc.enabled
         snes = PETSc.SNES().create(comm=comm)
         snes.setOptionsPrefix(prefix)
         snes.setFunction(self._residual, self.f)
-        snes.setJacobian(self._jacobian, A, A)
-        if near_null is not None:
-            A.setNearNullSpace(near_null)
+        snes.setJacobian(self._jacobian, A, self.pc.P)
         snes.setFromOptions()
         self.snes = snes
-        self.stats = {"solves": 0, "newton": 0, "linear": 0}
+        self.stats = {"solves": 0, "newton": 0, "linear": 0, "retries": 0}
         self.last = {}
 
     def _residual(self, snes, x, f):
         self.problem.residual(x, f)
 
     def _jacobian(self, snes, x, J, P):
-        self.problem.jacobian(x, P)
+        self.problem.jacobian(x, J)
+        self.pc.update(J, snes.getKSP().getIterationNumber())
         return True
 
     def solve(self, x: PETSc.Vec) -> int:
         """Solve in place; raise SolverError unless SNES and every KSP converged."""
-        self.snes.solve(None, x)
-        reason = self.snes.getConvergedReason()
-        its = self.snes.getIterationNumber()
-        lits = self.snes.getLinearSolveIterations()
-        self.stats["solves"] += 1
-        self.stats["newton"] += its
-        self.stats["linear"] += lits
+        if self.reuse:
+            x.copy(self._x0)
+        b0 = self.pc.builds
+        reason, its, lits = self._solve(x)
+        if reason <= 0 and self.reuse and its > self.pc.builds - b0:
+            # some Newton steps ran on an old preconditioner and it may be what failed:
+            # again from the start, rebuilt at every Newton iteration (plain Newton)
+            self.stats["retries"] += 1
+            self._x0.copy(x)
+            self.pc.always = True
+            try:
+                reason, its2, lits2 = self._solve(x)
+            finally:
+                self.pc.always = False
+                self.pc.invalidate()
+            its, lits = its + its2, lits + lits2
         self.last = {"reason": reason, "newton": its, "linear": lits}
         if reason <= 0:
             ksp_reason = self.snes.getKSP().getConvergedReason()
@@ -74,3 +94,13 @@ class NewtonSolver:
                               f"after {its} Newton iterations; last KSP reason "
                               f"{reason_name(PETSc.KSP.ConvergedReason, ksp_reason)}")
         return its
+
+    def _solve(self, x):
+        self.snes.solve(None, x)
+        reason = self.snes.getConvergedReason()
+        its = self.snes.getIterationNumber()
+        lits = self.snes.getLinearSolveIterations()
+        self.stats["solves"] += 1
+        self.stats["newton"] += its
+        self.stats["linear"] += lits
+        return reason, its, lits

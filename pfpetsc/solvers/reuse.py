@@ -1,0 +1,56 @@
+"""Keeping a preconditioner (a Cholesky factor or an AMG hierarchy) across solves.
+
+In the staggered loop the u- and d-operators change little from one solve to the next
+(damage moves slowly except in a few unstable steps), so a factor built a few solves ago
+is an excellent preconditioner for CG on the current operator: one numeric factorization
+costs about as much as 8 triangular solves (MUMPS, 64k dofs, this machine). The
+preconditioner is built from its own copy P of the operator; PCSetUp leaves it alone while
+P is unchanged, and it is rebuilt when CG needs more than `rebuild_its` iterations beyond
+what it needed right after the last rebuild.
+"""
+from __future__ import annotations
+
+from petsc4py import PETSc
+
+REBUILD_ITS = 8
+
+
+class PreconditionerReuse:
+    def __init__(self, A: PETSc.Mat, prefix: str, near_null=None):
+        opts = PETSc.Options(prefix)
+        self.rebuild_its = opts.getInt("pc_rebuild_its", REBUILD_ITS)
+        # an old preconditioner needs a Krylov method to make up for it
+        self.enabled = opts.getString("ksp_type", "preonly") != "preonly" and self.rebuild_its >= 0
+        self.P = A.duplicate(copy=True) if self.enabled else A
+        if near_null is not None:
+            A.setNearNullSpace(near_null)
+            self.P.setNearNullSpace(near_null)
+        self._rebuild = True   # nothing built yet
+        self._fresh = False    # the last solve ran on a just-built preconditioner
+        self._base_its = 0
+        self._started = False
+        self.always = False    # rebuild at every update (plain behaviour; retries use it)
+        self.builds = 0
+
+    def invalidate(self) -> None:
+        self._rebuild = True
+
+    def update(self, A: PETSc.Mat, last_its: int) -> bool:
+        """A was re-assembled; `last_its` = Krylov iterations of the last solve. Copies A
+        into P when the preconditioner is to be rebuilt; returns whether it is."""
+        if not self.enabled:
+            self.builds += 1
+            return True
+        if self._started:
+            if self._fresh:
+                self._base_its = last_its
+            elif last_its > self._base_its + self.rebuild_its:
+                self._rebuild = True
+        rebuild = self._rebuild or self.always
+        if rebuild:
+            A.copy(self.P, structure=PETSc.Mat.Structure.SAME_NONZERO_PATTERN)
+            self.builds += 1
+        self._fresh = rebuild
+        self._rebuild = False
+        self._started = True
+        return rebuild
