@@ -73,9 +73,9 @@ class NewtonSolver:
         """Solve in place; raise SolverError unless SNES and every KSP converged."""
         if self.reuse:
             x.copy(self._x0)
-        b0 = self.pc.builds
+        b0, u0 = self.pc.builds, self.pc.updates
         reason, its, lits = self._solve(x)
-        if reason <= 0 and self.reuse and its > self.pc.builds - b0:
+        if reason <= 0 and self.reuse and self.pc.updates - u0 > self.pc.builds - b0:
             # some Newton steps ran on an old preconditioner and it may be what failed:
             # again from the start, rebuilt at every Newton iteration (plain Newton)
             self.stats["retries"] += 1

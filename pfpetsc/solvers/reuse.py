@@ -30,7 +30,8 @@ class PreconditionerReuse:
         self._base_its = 0
         self._started = False
         self.always = False    # rebuild at every update (plain behaviour; retries use it)
-        self.builds = 0
+        self.builds = 0        # preconditioner builds
+        self.updates = 0       # operator updates (a build or a reuse each)
 
     def invalidate(self) -> None:
         self._rebuild = True
@@ -38,6 +39,7 @@ class PreconditionerReuse:
     def update(self, A: PETSc.Mat, last_its: int) -> bool:
         """A was re-assembled; `last_its` = Krylov iterations of the last solve. Copies A
         into P when the preconditioner is to be rebuilt; returns whether it is."""
+        self.updates += 1
         if not self.enabled:
             self.builds += 1
             return True
