@@ -6,11 +6,13 @@ from petsc4py import PETSc
 from .petsc_opts import SolverError, reason_name, set_defaults
 from .reuse import REBUILD_ITS, PreconditionerReuse
 
-# Direct MUMPS Cholesky (the tangent is symmetric: the contact branch is frozen within a
-# solve) below this many global dofs, CG + GAMG with the rigid-body near-null space above;
-# docs/benchmarks.md has the measurements (Cholesky 0.26 s vs GAMG 0.37-0.78 s at 20k
-# dofs, 2.8 s vs 4.0 s at 100k; GAMG with threshold 0 matches MUMPS at 400k).
-DIRECT_LIMIT = 200_000
+# CG on a reused Cholesky factor below this many global dofs, CG + GAMG with the rigid-body
+# near-null space above. Measured on the single-fiber quarter mesh, 1 rank, 2026-12-14
+# (docs/bench/RESULTS_speed_scaling.md): at 400k dofs a staggered iteration costs 2.3 s
+# with CHOLMOD (2.1 GB peak memory) against 11.7 s with GAMG (69 CG iterations per
+# Newton step), and at 220k 1.2 s (extrapolated) against 7.5 s; on 2 ranks MUMPS 2.6 s
+# against GAMG 5.8 s at 400k. A 2D factor grows like n log n: about 6 GB at 1M dofs.
+DIRECT_LIMIT = 1_000_000
 
 
 def default_options(nglobal: int, atol: float, nranks: int = 1) -> dict:
