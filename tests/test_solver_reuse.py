@@ -1,0 +1,166 @@
+"""Reused preconditioners and the CSR element scatter, against the plain paths."""
+import numpy as np
+import pytest
+from petsc4py import PETSc
+
+from pfpetsc.fem.assembly import ElementScatter, add_element_matrices
+from pfpetsc.mesh.build import build_mesh
+from pfpetsc.problem.displacement import DisplacementProblem
+from pfpetsc.solvers.reuse import PreconditionerReuse
+from scenes import DictScene
+
+
+def _scene():
+    return DictScene(**{"mesh.h_fine": 0.002, "mesh.h_coarse": 0.01})
+
+
+def _smooth_damage(P, lm, amp, kx=60.0, ky=50.0):
+    """A damage field given per vertex (ghost copies agree): 0 <= d <= amp."""
+    m = P.D.vertex_mask
+    xy = lm.coords
+    dv = 0.5 * amp * (1.0 + np.sin(kx * xy[:, 0]) * np.cos(ky * xy[:, 1]))
+    P.d[P.D.vdof[m, 0]] = dv[m]
+
+
+def _rel_diff(a: PETSc.Vec, b: PETSc.Vec) -> float:
+    w = a.copy()
+    w.axpy(-1.0, b)
+    return w.norm() / b.norm()
+
+
+@pytest.mark.mpi
+def test_element_scatter_adds_the_same_matrix_as_per_element_insertion():
+    sc = _scene()
+    lm = build_mesh(sc)
+    P = DisplacementProblem(lm, sc)
+    rng = np.random.default_rng(3)
+    b = P.bulk
+    K = rng.normal(size=(len(b.dofs), 6, 6))
+    A1, A2 = P.A.duplicate(), P.A.duplicate()
+    for A, add in ((A1, lambda A: add_element_matrices(A, b.dofs, K)),
+                   (A2, lambda A: b.scatter.add(A, K))):
+        A.zeroEntries()
+        add(A)
+        A.assemble()
+    ref = A1.norm()
+    A1.axpy(-1.0, A2)
+    assert A1.norm() <= 1e-13 * ref
+
+
+def test_element_scatter_drops_negative_dofs_like_set_values_local():
+    dofs = np.array([[0, 1, -1], [1, 2, 3], [-1, 4, 0], [3, 3, 2]], dtype=PETSc.IntType)
+    K = np.random.default_rng(0).normal(size=(4, 3, 3))
+    lgm = PETSc.LGMap().create(np.arange(5, dtype=PETSc.IntType), comm=PETSc.COMM_SELF)
+    dense = []
+    for add in (lambda A: add_element_matrices(A, dofs, K),
+                lambda A: ElementScatter(dofs, 5).add(A, K)):
+        A = PETSc.Mat().createAIJ([5, 5], nnz=5, comm=PETSc.COMM_SELF)
+        A.setLGMap(lgm, lgm)
+        add(A)
+        A.assemble()
+        dense.append(A.convert("dense").getDenseArray().copy())
+    assert np.abs(dense[0]).sum() > 0
+    assert np.allclose(dense[0], dense[1], rtol=0, atol=1e-14)
+    # a pattern with no entries is a no-op
+    ElementScatter(np.full((3, 3), -1), 5).add(A, np.ones((3, 3, 3)))
+
+
+def test_reuse_policy_rebuilds_when_krylov_slows_down():
+    A = PETSc.Mat().createAIJ([4, 4], nnz=1, comm=PETSc.COMM_SELF)
+    for i in range(4):
+        A.setValue(i, i, 1.0 + i)
+    A.assemble()
+    opts = PETSc.Options()
+    opts["tst_ksp_type"] = "cg"
+    opts["tst_pc_rebuild_its"] = 3
+    try:
+        pc = PreconditionerReuse(A, "tst_")
+    finally:
+        opts.delValue("-tst_ksp_type")
+        opts.delValue("-tst_pc_rebuild_its")
+    assert pc.enabled and pc.P is not A
+    assert pc.update(A, 0)                  # nothing built yet
+    assert not pc.update(A, 2)              # 2 iterations on the fresh one: the base
+    assert not pc.update(A, 5)              # base + 3 is still fine
+    assert pc.update(A, 6)                  # base + 4: rebuild
+    assert not pc.update(A, 1)              # new base 1
+    pc.invalidate()
+    assert pc.update(A, 1)
+    pc.always = True
+    assert pc.update(A, 1) and pc.update(A, 1)
+    assert (pc.builds, pc.updates) == (5, 8)
+    # the copy P follows A only at a rebuild
+    A.setValue(0, 0, 10.0)
+    A.assemble()
+    pc.always = False
+    pc.update(A, 1)
+    assert pc.P.getValue(0, 0) == 1.0
+    pc.invalidate()
+    pc.update(A, 1)
+    assert pc.P.getValue(0, 0) == 10.0
+    # preonly (or a negative threshold) disables reuse: P is A itself
+    opts["tst2_ksp_type"] = "preonly"
+    try:
+        assert PreconditionerReuse(A, "tst2_").P is A
+    finally:
+        opts.delValue("-tst2_ksp_type")
+
+
+def _solve_sequence(P, lm, always: bool):
+    """Staggered-like sequence: load steps, damage changed between the u-solves."""
+    P.solver.pc.always = always
+    P.x.zeroEntries()
+    out = []
+    for k, (load, amp) in enumerate([(1e-4, 0.0), (1e-4, 0.2), (2e-4, 0.3), (2e-4, 0.6),
+                                     (3e-4, 0.9)]):
+        _smooth_damage(P, lm, amp, kx=60.0 + 5 * k)
+        P.set_load(load)
+        P.solver.solve(P.x)
+        out.append(P.x.copy())
+    P.solver.pc.always = False
+    P.solver.pc.invalidate()
+    return out
+
+
+@pytest.mark.mpi
+def test_reused_factor_gives_the_plain_newton_solutions():
+    sc = _scene()
+    lm = build_mesh(sc)
+    P = DisplacementProblem(lm, sc)
+    s = P.solver
+    b0, u0 = s.pc.builds, s.pc.updates
+    reused = _solve_sequence(P, lm, always=False)
+    builds, updates = s.pc.builds - b0, s.pc.updates - u0
+    assert builds < updates                  # it did reuse
+    plain = _solve_sequence(P, lm, always=True)
+    for a, b in zip(reused, plain):
+        assert _rel_diff(a, b) < 1e-8
+
+
+@pytest.mark.mpi
+def test_failure_on_a_stale_factor_is_retried_with_fresh_ones():
+    """CG limited to 2 iterations: enough on a fresh factor, not on an old one after the
+    damage changed a lot; the solve must still succeed (retried fresh) and agree."""
+    opts = PETSc.Options()
+    had = opts.getString("u_ksp_max_it", None)
+    opts["u_ksp_max_it"] = 2
+    try:
+        sc = _scene()
+        lm = build_mesh(sc)
+        P = DisplacementProblem(lm, sc)
+    finally:
+        opts.delValue("-u_ksp_max_it")
+        if had is not None:
+            opts["u_ksp_max_it"] = had
+    s = P.solver
+    P.set_load(2e-4)
+    s.solve(P.x)                              # fresh factor
+    _smooth_damage(P, lm, 0.95)
+    r0 = s.stats["retries"]
+    s.solve(P.x)                              # stale factor: CG needs more than 2
+    assert s.stats["retries"] == r0 + 1
+    x_retry = P.x.copy()
+    s.pc.always = True
+    P.x.zeroEntries()
+    s.solve(P.x)
+    assert _rel_diff(x_retry, P.x) < 1e-8
