@@ -10,8 +10,10 @@ export OMP_NUM_THREADS := 1
 export OPENBLAS_NUM_THREADS := 1
 NP ?= 2
 OUT ?= results/single-fiber
-# The benchmark at the paper's resolution (h_fine = l/2, the scene's own value): about
-# 2.5 minutes on 2 cores. `make run RUN_ARGS="--set mesh.h_fine=0.0009"` for a 40 s run.
+OUT_AT1 ?= results/single-fiber-at1
+# The benchmark at the paper's resolution (h_fine = l/2, the scene's own value), first with
+# the paper's AT2 model (1.2-2.2 min on 2 cores), then with AT1, where the paper's four
+# stages separate (3.6 min). `make run RUN_ARGS="--set mesh.h_fine=0.0009"`: 30 s + 40 s.
 RUN_ARGS ?=
 
 .PHONY: setup run test test-serial test-mpi clean
@@ -22,6 +24,8 @@ setup:
 run: setup
 	@echo "make run: single-fiber benchmark (quarter cell, paper data) $(RUN_ARGS) on $(NP) ranks -> $(OUT)"
 	mpirun -n $(NP) $(VENV)/bin/pfpetsc run --out $(OUT) --force $(RUN_ARGS)
+	@echo "make run: the same with the AT1 phase field (scene single-fiber-at1) -> $(OUT_AT1)"
+	mpirun -n $(NP) $(VENV)/bin/pfpetsc run single-fiber-at1 --out $(OUT_AT1) --force $(RUN_ARGS)
 
 test: setup
 	@bash scripts/run_tests.sh

@@ -270,7 +270,8 @@ def test_scenes_lists_the_builtins(tmp_path):
     res = run_cli(["scenes"], tmp_path)
     assert res.returncode == 0 and res.stderr == ""
     lines = res.stdout.strip().splitlines()
-    assert [ln.split()[0] for ln in lines] == ["single-fiber", "single-fiber-half", "two-fibers"]
+    assert [ln.split()[0] for ln in lines] == ["single-fiber", "single-fiber-at1", "single-fiber-half",
+                                              "two-fibers"]
     assert all(len(ln.split()) > 2 for ln in lines)       # name and description
     assert list(tmp_path.iterdir()) == []
 

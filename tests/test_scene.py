@@ -14,7 +14,7 @@ from pfpetsc.scene import (Scene, SceneError, builtin_names, list_scenes, load_s
 from pfpetsc.scene import schema
 
 ROOT = Path(__file__).resolve().parent.parent
-BUILTINS = ["single-fiber", "single-fiber-half", "two-fibers"]
+BUILTINS = ["single-fiber", "single-fiber-at1", "single-fiber-half", "two-fibers"]
 
 # The key names scripts rely on (the scene schema of the brief), per section.
 REQUIRED_KEYS = {

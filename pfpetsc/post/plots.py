@@ -31,13 +31,23 @@ def stress_strain(rows: list[dict], summary: dict, path: str) -> str:
     sx = np.concatenate([[0.0], sx])
     sy = np.concatenate([[0.0], sy])
     ev = summary.get("events", {}) or {}
+    # The located onset is a computed equilibrium (the intact interface at the onset load,
+    # just before it breaks): put it on the curve, so the drop of the onset step shows.
+    exs, sxs = ex, sx
+    on_e, on_s = summary.get("onset_strain"), summary.get("onset_stress")
+    k = ev.get("onset")
+    if on_e is not None and on_s is not None and k is not None and 1 <= k < len(ex) \
+            and ex[k - 1] < on_e <= ex[k] * (1 + 1e-12):
+        exs = np.insert(ex, k, on_e)
+        sxs = np.insert(sx, k, on_s)
     fig, ax = plt.subplots(figsize=(6.4, 4.4), dpi=120)
     # stages: step numbers -> strain ranges (row i is step i)
     emax = ex[-1] if len(ex) else 1.0
     bounds = [0.0]
     names = ["elastic"]
     if "onset" in ev:
-        bounds.append(ex[ev["onset"] - 1] if ev["onset"] - 1 < len(ex) else emax)
+        bounds.append(on_e if on_e is not None else
+                      ex[ev["onset"] - 1] if ev["onset"] - 1 < len(ex) else emax)
         names.append("debonding")
         if "kink" in ev:
             bounds.append(ex[ev["kink"] - 1] if ev["kink"] - 1 < len(ex) else emax)
@@ -45,7 +55,7 @@ def stress_strain(rows: list[dict], summary: dict, path: str) -> str:
     bounds.append(emax)
     for a, b, n in zip(bounds[:-1], bounds[1:], names):
         ax.axvspan(a, b, color=STAGE_COLORS[n], label=n, lw=0)
-    ax.plot(ex, sx, "-", color="k", lw=1.4, label=r"$\bar\sigma_x$")
+    ax.plot(exs, sxs, "-", color="k", lw=1.4, label=r"$\bar\sigma_x$")
     if np.any(np.abs(sy) > 1e-9 * max(1.0, np.abs(sx).max())):
         ax.plot(ex, sy, "--", color="0.4", lw=1.0, label=r"$\bar\sigma_y$")
     marks = []

@@ -209,94 +209,92 @@ def run_scene(scene, out_dir, restart: bool = False, verbosity: int = 1, comm=No
     def mark(name, step):
         loop["events"].setdefault(name, step)
 
-    stage_solve = PETSc.Log.Stage("pf:stepping")
-    stage_solve.push()
-    row = None
-    while loop["strain"] < max_strain * (1 - 1e-12):
-        try:
-            target, st = stepper.advance(loop["strain"], cap=max_strain - loop["strain"])
-        except StopRun as e:
-            if rank == 0:   # also in quiet mode: the run did not reach its end
-                print(f"pfpetsc run: stopped: {e}", file=sys.stderr, flush=True)
-            stop_reason, ok = "min_step", False
-            break
-        sim.accept()
-        loop["strain"] = target
-        loop["step"] += 1
-        step = loop["step"]
-        sx, sy = sim.disp.average_stresses()
-        ex, ey = sim.disp.strains()
-        en = sim.energies()
-        dmax = sim.dmg.max_damage() if sim.dmg is not None else 0.0
-        e_sum = en["elastic"] + en["interface_stored"] + en["bulk_fracture"] + \
-            en["interface_dissipated"]
-        dw = en["external_work"] - loop["work"]
-        step_err = (dw - (e_sum - loop["prev_energy"])) / en["external_work"] \
-            if en["external_work"] > 0 else 0.0
-        unstable = bool(st.broken_new) or sx < (1.0 - UNSTABLE_DROP) * loop["prev_stress"]
-        if unstable:
-            loop["unstable_loss"] += dw - (e_sum - loop["prev_energy"])
-        else:
-            loop["stable_error_max"] = max(loop["stable_error_max"], abs(step_err))
-        loop["work"] = en["external_work"]
-        loop["prev_energy"] = e_sum
-        for k in ("staggered", "newton", "linear"):
-            loop["totals"][k] += int(getattr(st, k))
-        events = []
-        if st.broken_new and loop["onset"] is None:
-            loop["onset"] = {"step": step, "strain": ex, "stress_drop_to": sx}
-            loop["onset_located"] = stepper.onset_located is not None
-            loop["theta_d"] = sim.debond_angle()
-            mark("onset", step)
-            events.append("onset")
-        if loop["onset"] is None:
-            loop["last_intact"] = [ex, sx]
-        if loop["theta_k"] is None:
-            loop["theta_k"] = sim.kink_angle()
-            if loop["theta_k"] is not None:
-                mark("kink", step)
-                events.append("kink")
-        bf = sim.disp.broken_fraction()
-        wall = loop["wall_before"] + time.perf_counter() - t_start
-        row = {"step": step, "delta_x": sim.disp.delta, "strain_x": ex, "stress_x": sx,
-               "strain_y": ey, "stress_y": sy, "energy_elastic": en["elastic"],
-               "energy_interface_stored": en["interface_stored"],
-               "energy_bulk_fracture": en["bulk_fracture"],
-               "energy_interface_dissipated": en["interface_dissipated"],
-               "external_work": en["external_work"],
-               "energy_balance_error": en["balance_error"], "step_balance_error": step_err,
-               "unstable": unstable, "staggered": st.staggered, "newton": st.newton,
-               "linear": st.linear, "damage_its": st.damage_its,
-               "failure_passes": len(st.failure_passes), "broken_new": st.broken_new,
-               "broken_fraction": bf, "max_damage": dmax, "increment": stepper.last_increment,
-               "retries": stepper.retries, "converged": st.converged,
-               "wall_time_s": round(wall, 3)}
-        with phase("output"):
-            history(row)
-        # peak: written once the stress has come down from it (one step late)
-        pk = loop["peak"]
-        if sx < pk[0] and pk[2] == step - 1 and prev_payload is not None:
-            write_out(pk[2], prev_payload["strain"], pk[0], prev_payload["data"], ["peak"])
-        if sx > pk[0]:
-            loop["peak"] = [sx, ex, step]
-        else:
-            loop["events"]["peak"] = loop["peak"][2]
-        payload = _payload(sim)
-        if step % every == 0 or events:
-            write_out(step, ex, sx, payload, events)
-        prev_payload = {"strain": ex, "data": payload}
-        loop["prev_stress"] = sx
-        eta = wall / max(loop["strain"], 1e-300) * (max_strain - loop["strain"])
-        say(f"step {step:4d}  strain {ex:.4e}  stress {sx:9.4f}  stag {st.staggered:4d}  "
-            f"broken {bf:6.1%}  dmax {dmax:.3f}  t {wall:7.1f}s  left ~{eta:6.0f}s"
-            + (f"  [{', '.join(events)}]" if events else ""))
-        if step % ck_every == 0:
-            checkpoint()
-        if loop["onset"] is not None and loop["peak"][0] > 0 and \
-                sx < (1.0 - stop_drop) * loop["peak"][0] and loop["strain"] > loop["peak"][1]:
-            stop_reason = "stress_drop"
-            break
-    stage_solve.pop()
+    with stage("stepping"):
+        row = None
+        while loop["strain"] < max_strain * (1 - 1e-12):
+            try:
+                target, st = stepper.advance(loop["strain"], cap=max_strain - loop["strain"])
+            except StopRun as e:
+                if rank == 0:   # also in quiet mode: the run did not reach its end
+                    print(f"pfpetsc run: stopped: {e}", file=sys.stderr, flush=True)
+                stop_reason, ok = "min_step", False
+                break
+            sim.accept()
+            loop["strain"] = target
+            loop["step"] += 1
+            step = loop["step"]
+            sx, sy = sim.disp.average_stresses()
+            ex, ey = sim.disp.strains()
+            en = sim.energies()
+            dmax = sim.dmg.max_damage() if sim.dmg is not None else 0.0
+            e_sum = en["elastic"] + en["interface_stored"] + en["bulk_fracture"] + \
+                en["interface_dissipated"]
+            dw = en["external_work"] - loop["work"]
+            step_err = (dw - (e_sum - loop["prev_energy"])) / en["external_work"] \
+                if en["external_work"] > 0 else 0.0
+            unstable = bool(st.broken_new) or sx < (1.0 - UNSTABLE_DROP) * loop["prev_stress"]
+            if unstable:
+                loop["unstable_loss"] += dw - (e_sum - loop["prev_energy"])
+            else:
+                loop["stable_error_max"] = max(loop["stable_error_max"], abs(step_err))
+            loop["work"] = en["external_work"]
+            loop["prev_energy"] = e_sum
+            for k in ("staggered", "newton", "linear"):
+                loop["totals"][k] += int(getattr(st, k))
+            events = []
+            if st.broken_new and loop["onset"] is None:
+                loop["onset"] = {"step": step, "strain": ex, "stress_drop_to": sx}
+                loop["onset_located"] = stepper.onset_located is not None
+                loop["theta_d"] = sim.debond_angle()
+                mark("onset", step)
+                events.append("onset")
+            if loop["onset"] is None:
+                loop["last_intact"] = [ex, sx]
+            if loop["theta_k"] is None:
+                loop["theta_k"] = sim.kink_angle()
+                if loop["theta_k"] is not None:
+                    mark("kink", step)
+                    events.append("kink")
+            bf = sim.disp.broken_fraction()
+            wall = loop["wall_before"] + time.perf_counter() - t_start
+            row = {"step": step, "delta_x": sim.disp.delta, "strain_x": ex, "stress_x": sx,
+                   "strain_y": ey, "stress_y": sy, "energy_elastic": en["elastic"],
+                   "energy_interface_stored": en["interface_stored"],
+                   "energy_bulk_fracture": en["bulk_fracture"],
+                   "energy_interface_dissipated": en["interface_dissipated"],
+                   "external_work": en["external_work"],
+                   "energy_balance_error": en["balance_error"], "step_balance_error": step_err,
+                   "unstable": unstable, "staggered": st.staggered, "newton": st.newton,
+                   "linear": st.linear, "damage_its": st.damage_its,
+                   "failure_passes": len(st.failure_passes), "broken_new": st.broken_new,
+                   "broken_fraction": bf, "max_damage": dmax, "increment": stepper.last_increment,
+                   "retries": stepper.retries, "converged": st.converged,
+                   "wall_time_s": round(wall, 3)}
+            with phase("output"):
+                history(row)
+            # peak: written once the stress has come down from it (one step late)
+            pk = loop["peak"]
+            if sx < pk[0] and pk[2] == step - 1 and prev_payload is not None:
+                write_out(pk[2], prev_payload["strain"], pk[0], prev_payload["data"], ["peak"])
+            if sx > pk[0]:
+                loop["peak"] = [sx, ex, step]
+            else:
+                loop["events"]["peak"] = loop["peak"][2]
+            payload = _payload(sim)
+            if step % every == 0 or events:
+                write_out(step, ex, sx, payload, events)
+            prev_payload = {"strain": ex, "data": payload}
+            loop["prev_stress"] = sx
+            eta = wall / max(loop["strain"], 1e-300) * (max_strain - loop["strain"])
+            say(f"step {step:4d}  strain {ex:.4e}  stress {sx:9.4f}  stag {st.staggered:4d}  "
+                f"broken {bf:6.1%}  dmax {dmax:.3f}  t {wall:7.1f}s  left ~{eta:6.0f}s"
+                + (f"  [{', '.join(events)}]" if events else ""))
+            if step % ck_every == 0:
+                checkpoint()
+            if loop["onset"] is not None and loop["peak"][0] > 0 and \
+                    sx < (1.0 - stop_drop) * loop["peak"][0] and loop["strain"] > loop["peak"][1]:
+                stop_reason = "stress_drop"
+                break
 
     if row is not None:
         loop["events"]["peak"] = loop["peak"][2]
