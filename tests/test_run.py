@@ -219,3 +219,29 @@ def test_kill_minus_9_and_restart_gives_the_same_summary(tmp_path):
     ha, hb = read_history(ref / "history.csv"), read_history(cut / "history.csv")
     assert [r["step"] for r in ha] == [r["step"] for r in hb]
     assert np.allclose([r["stress_x"] for r in ha], [r["stress_x"] for r in hb], rtol=1e-9)
+
+
+@pytest.mark.mpi
+def test_at1_scene_separates_the_four_stages(tmp_path_factory):
+    """single-fiber-at1, coarse: (1) elastic, no matrix damage at all (AT1 threshold);
+    (2) abrupt debond with a stress drop; (3) further debonding under a rising load while
+    damage nucleates at the debond tip; (4) the matrix crack, in a later step, drops the
+    stress to a fraction of the peak."""
+    out = os.path.join(shared_dir(tmp_path_factory, "at1"), "run")
+    sc = load_scene("single-fiber-at1", ["mesh.h_fine=0.002", "output.fields=false",
+                                         "output.plots=false"])
+    assert run_scene(sc, out, verbosity=0) == 0
+    rows, s = _load(out)
+    ev = s["events"]
+    on, kink = ev["onset"], ev["kink"]
+    assert all(r["max_damage"] == 0.0 and r["broken_new"] == 0 for r in rows[:on - 1])
+    assert rows[on - 1]["broken_new"] > 0
+    assert rows[on - 1]["stress_x"] < s["onset_stress"]
+    assert kink >= on + 2                          # the kink needs more load
+    stage3 = rows[on:kink - 1]
+    assert max(r["stress_x"] for r in stage3) > s["onset_stress"]
+    assert rows[kink - 2]["broken_fraction"] > rows[on - 1]["broken_fraction"]
+    assert 0.0 < rows[kink - 2]["max_damage"] < 1.0
+    assert s["peak_stress"] > s["onset_stress"]
+    assert rows[-1]["stress_x"] < 0.3 * s["peak_stress"]
+    assert all(r["converged"] == 1 for r in rows)
