@@ -245,3 +245,25 @@ def test_at1_scene_separates_the_four_stages(tmp_path_factory):
     assert s["peak_stress"] > s["onset_stress"]
     assert rows[-1]["stress_x"] < 0.3 * s["peak_stress"]
     assert all(r["converged"] == 1 for r in rows)
+
+
+@pytest.mark.mpi
+@pytest.mark.parametrize("symmetry", ["quarter", "half"])
+def test_debond_angle_of_a_set_broken_arc(symmetry):
+    """theta_d = the broken arc measured from the pole where it starts; a fully broken
+    quarter interface is 90 degrees (there is no interface at the 180-degree pole), a
+    fully broken half interface 180."""
+    from pfpetsc.problem.simulation import Simulation
+    sim = Simulation(scene(f"geometry.symmetry={symmetry}"))
+    ang, _, _ = sim.interface_angles()
+    br = sim.disp.broken
+    mc = MPI.COMM_WORLD
+    br[:] = False
+    assert sim.debond_angle() is None
+    br[:] = True
+    assert sim.debond_angle() == pytest.approx(90.0 if symmetry == "quarter" else 180.0)
+    # broken up to 40 degrees from the right pole (points at |angle| < 40)
+    br[:] = (np.abs(ang) < 40.0).reshape(br.shape)
+    top = mc.allreduce(float(np.abs(ang)[np.abs(ang) < 40.0].max(initial=-1.0)), op=MPI.MAX)
+    assert 30.0 < top < 40.0
+    assert sim.debond_angle() == pytest.approx(top)

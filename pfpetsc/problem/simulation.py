@@ -194,15 +194,23 @@ class Simulation:
 
     def debond_angle(self) -> float | None:
         """Angular extent of the debond of fiber 0 from the pole of the load axis where it
-        started: for each pole (0° and 180°), the largest angular distance up to which
-        every interface point is broken; the larger of the two. Two symmetric debonds
-        give the same value; a single debond running past 90° (half cell) is measured
-        as it is, not folded back."""
+        started: for each pole (0° and 180°) that the modelled interface reaches, the
+        largest angular distance up to which every interface point is broken; the larger
+        of the two. Two symmetric debonds give the same value; a single debond running
+        past 90° (half cell) is measured as it is, not folded back. A quarter cell has no
+        interface at 180°: that pole is skipped (else a fully broken quarter interface
+        would read as 180°)."""
         ang, br, fib = self.interface_angles()
         mine = fib == 0
         mc = self.comm.tompi4py()
+        every = np.sort(np.concatenate(mc.allgather(ang[mine] % 360.0)))
+        if every.size == 0:
+            return None
+        spacing = float(np.diff(every).max()) if every.size > 1 else 360.0
         best = -1.0
         for pole in (0.0, 180.0):
+            if np.abs((every - pole + 180.0) % 360.0 - 180.0).min() > spacing:
+                continue
             dist = np.abs((ang[mine] - pole + 180.0) % 360.0 - 180.0)
             b = br[mine]
             first_intact = mc.allreduce(float(dist[~b].min()) if np.any(~b) else np.inf,
