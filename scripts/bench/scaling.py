@@ -30,7 +30,7 @@ Measured per run (from summary.json, history.csv and GNU time):
 * ``t_step_s``: mean wall time of a load step after the first;
 * ``usolve_per_call_s``, ``dsolve_per_call_s``: summary time_per_phase (slowest rank);
 * ``newton``, ``linear``, ``linear_per_newton``: totals of summary iterations (the linear
-  count is the u Krylov iterations, 1 per Newton iteration with a direct solver);
+  count is the u Krylov iterations: about 3 CG iterations per Newton step on a reused factor);
 * ``maxrss_mib_max`` / ``maxrss_mib_sum``: peak resident memory of the largest rank / of
   all ranks, each rank wrapped in ``/usr/bin/time -f %M`` (GNU time, max RSS);
 * ``wall_time_s`` (pfpetsc's), ``elapsed_s`` (the whole mpirun incl. Python start-up,

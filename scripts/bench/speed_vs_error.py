@@ -9,7 +9,7 @@ Runs ``mpirun -n RANKS pfpetsc run single-fiber`` (fields and plots off) over
   in ``--max-steps`` (default 2e-3, 5e-4; the scene's own value 1e-3 is the level run);
 * staggered tolerances at the same level (or at the levels ``--tol-levels``):
   ``solver.staggered_tol`` in ``--tols`` (default 1e-3, 1e-4; a value equal to the
-  scene's 1e-4 is the level run itself).
+  scene's own 1e-3 is the level run itself).
 
 Each run goes into its own folder ``<work>/<name>`` (``h_l1``, ``h_l2``, ...,
 ``h_l1_maxstep0.002``, ``h_l1_tol0.001``); an existing folder with a summary.json is
