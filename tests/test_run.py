@@ -231,6 +231,7 @@ def test_at1_scene_separates_the_four_stages(tmp_path_factory):
     sc = load_scene("single-fiber-at1", ["mesh.h_fine=0.002", "output.fields=false",
                                          "output.plots=false"])
     assert run_scene(sc, out, verbosity=0) == 0
+    MPI.COMM_WORLD.Barrier()                       # rank 0 writes summary.json last
     rows, s = _load(out)
     ev = s["events"]
     on, kink = ev["onset"], ev["kink"]
