@@ -72,19 +72,23 @@ class ElementScatter:
         n, m = dofs.shape
         rows = np.repeat(dofs, m, axis=1).ravel()
         cols = np.tile(dofs, (1, m)).ravel()
-        self.keep = np.flatnonzero((rows >= 0) & (cols >= 0))
-        key = rows[self.keep] * max(nloc, 1) + cols[self.keep]
+        ok = (rows >= 0) & (cols >= 0)
+        # None: every entry is kept (the usual case), so `add` needs no gather
+        self.keep = None if ok.all() else np.flatnonzero(ok)
+        stride = max(nloc, 1)
+        key = rows[ok] * stride + cols[ok]
         uniq, self.inv = np.unique(key, return_inverse=True)
         self.nnz = len(uniq)
-        r = uniq // max(nloc, 1)
-        self.cols = (uniq % max(nloc, 1)).astype(INT)
+        r = uniq // stride
+        self.cols = (uniq % stride).astype(INT)
         self.indptr = np.concatenate([[0], np.cumsum(np.bincount(r, minlength=nloc))]).astype(INT)
         self.shape = (n, m * m)
 
     def add(self, A: PETSc.Mat, K: np.ndarray) -> None:
         if self.nnz == 0:
             return
-        v = np.bincount(self.inv, weights=K.reshape(self.shape).ravel()[self.keep],
+        w = K.reshape(self.shape).ravel()
+        v = np.bincount(self.inv, weights=w if self.keep is None else w[self.keep],
                         minlength=self.nnz)
         A.setValuesLocalCSR(self.indptr, self.cols, v, addv=ADD)
 

@@ -148,13 +148,13 @@ def run_scene(scene, out_dir, restart: bool = False, verbosity: int = 1, comm=No
     ctl = StepControl(initial=float(g("loading.initial_step") or 2e-4),
                       minimum=float(g("loading.min_step") or 1e-7),
                       maximum=float(g("loading.max_step") or 1e-3))
+    refine = g("loading.onset_refine") is not False
+    onset_tol = float(g("loading.onset_tol") or 1e-3)
     stepper = LoadStepper(ctl, sim.save, sim.restore, sim.step,
-                          predict_onset=sim.predict_onset
-                          if g("loading.onset_refine") is not False else None,
-                          onset_tol=float(g("loading.onset_tol") or 1e-3), log=say.detail,
-                          locate_onset=(lambda lo, hi, st: sim.locate_onset(
-                              lo, hi, st, float(g("loading.onset_tol") or 1e-3)))
-                          if g("loading.onset_refine") is not False else None)
+                          predict_onset=sim.predict_onset if refine else None,
+                          onset_tol=onset_tol, log=say.detail,
+                          locate_onset=(lambda lo, hi, st: sim.locate_onset(lo, hi, st, onset_tol))
+                          if refine else None)
     if loop["inc"] is not None:
         stepper.inc = float(loop["inc"])
     stepper.onset_found = bool(loop["onset_found"])

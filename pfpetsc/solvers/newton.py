@@ -53,7 +53,6 @@ class NewtonSolver:
         self._x0 = A.createVecLeft()
         set_defaults(prefix, default_options(A.getSize()[0], atol, A.getComm().getSize()))
         self.pc = PreconditionerReuse(A, prefix, near_null)
-        self.reuse = self.pc.enabled
         snes = PETSc.SNES().create(comm=comm)
         snes.setOptionsPrefix(prefix)
         snes.setFunction(self._residual, self.f)
@@ -73,11 +72,11 @@ class NewtonSolver:
 
     def solve(self, x: PETSc.Vec) -> int:
         """Solve in place; raise SolverError unless SNES and every KSP converged."""
-        if self.reuse:
+        if self.pc.enabled:
             x.copy(self._x0)
         b0, u0 = self.pc.builds, self.pc.updates
         reason, its, lits = self._solve(x)
-        if reason <= 0 and self.reuse and self.pc.updates - u0 > self.pc.builds - b0:
+        if reason <= 0 and self.pc.enabled and self.pc.updates - u0 > self.pc.builds - b0:
             # some Newton steps ran on an old preconditioner and it may be what failed:
             # again from the start, rebuilt at every Newton iteration (plain Newton)
             self.stats["retries"] += 1

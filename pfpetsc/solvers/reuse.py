@@ -28,7 +28,6 @@ class PreconditionerReuse:
         self._rebuild = True   # nothing built yet
         self._fresh = False    # the last solve ran on a just-built preconditioner
         self._base_its = 0
-        self._started = False
         self.always = False    # rebuild at every update (plain behaviour; retries use it)
         self.builds = 0        # preconditioner builds
         self.updates = 0       # operator updates (a build or a reuse each)
@@ -43,7 +42,7 @@ class PreconditionerReuse:
         if not self.enabled:
             self.builds += 1
             return True
-        if self._started:
+        if self.updates > 1:   # a solve has run since the first update
             if self._fresh:
                 self._base_its = last_its
             elif last_its > self._base_its + self.rebuild_its:
@@ -54,5 +53,4 @@ class PreconditionerReuse:
             self.builds += 1
         self._fresh = rebuild
         self._rebuild = False
-        self._started = True
         return rebuild

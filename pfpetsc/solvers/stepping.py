@@ -55,8 +55,12 @@ class LoadStepper:
         if not self.onset_found and self.predict_onset is not None and not self._skip_locate:
             star = self.predict_onset()
             if star is not None and star < target * (1 + self.onset_tol):
-                target = max(star * (1.0 + 0.5 * self.onset_tol), load * (1 + 1e-12))
+                target = self._just_above(star, load)
         return target
+
+    def _just_above(self, star: float, load: float) -> float:
+        """A target just past the onset load `star` (and past `load`)."""
+        return max(star * (1.0 + 0.5 * self.onset_tol), load * (1 + 1e-12))
 
     def _near_onset(self, target: float) -> bool:
         """Worth locating the onset before this step: no failure yet, and the linear
@@ -84,7 +88,7 @@ class LoadStepper:
                     self.log(f"onset location skipped ({e})")
                     star = None
                 if star is not None:
-                    target = max(star * (1.0 + 0.5 * self.onset_tol), load * (1 + 1e-12))
+                    target = self._just_above(star, load)
                     located = star
                     self.log(f"onset located at {star:.8g}: stepping to {target:.8g}")
             try:
