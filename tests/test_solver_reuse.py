@@ -28,6 +28,17 @@ def _rel_diff(a: PETSc.Vec, b: PETSc.Vec) -> float:
     return w.norm() / b.norm()
 
 
+def _upper(K):
+    """(n, m, m) symmetric element matrices -> (m(m+1)/2, n) upper triangles."""
+    I, J = np.triu_indices(K.shape[1])
+    return np.ascontiguousarray(K[:, I, J].T)
+
+
+def _sym(rng, n, m):
+    K = rng.normal(size=(n, m, m))
+    return K + K.transpose(0, 2, 1)
+
+
 @pytest.mark.mpi
 def test_element_scatter_adds_the_same_matrix_as_per_element_insertion():
     sc = _scene()
@@ -35,25 +46,48 @@ def test_element_scatter_adds_the_same_matrix_as_per_element_insertion():
     P = DisplacementProblem(lm, sc)
     rng = np.random.default_rng(3)
     b = P.bulk
-    K = rng.normal(size=(len(b.dofs), 6, 6))
-    A1, A2 = P.A.duplicate(), P.A.duplicate()
+    K = _sym(rng, len(b.dofs), 6)
+    full = ElementScatter(b.dofs, b.nloc)
+    A1, A2, A3 = P.A.duplicate(), P.A.duplicate(), P.A.duplicate()
     for A, add in ((A1, lambda A: add_element_matrices(A, b.dofs, K)),
-                   (A2, lambda A: b.scatter.add(A, K))):
+                   (A2, lambda A: full.add(A, K)),
+                   (A3, lambda A: b.scatter.add(A, _upper(K)))):
         A.zeroEntries()
         add(A)
         A.assemble()
     ref = A1.norm()
-    A1.axpy(-1.0, A2)
-    assert A1.norm() <= 1e-13 * ref
+    assert ref > 0
+    for A in (A2, A3):
+        A.axpy(-1.0, A1)
+        assert A.norm() <= 1e-13 * ref
+
+
+def test_bulk_element_matrices_are_area_bt_c_b():
+    """The written-out upper triangles against the batched matmul of the definition."""
+    sc = _scene()
+    lm = build_mesh(sc)
+    b = DisplacementProblem(lm, sc).bulk
+    n = len(b.area)
+    rng = np.random.default_rng(5)
+    C = _sym(rng, n, 3)
+    B = np.zeros((n, 3, 6))
+    B[:, 0, 0::2] = b.gx.T
+    B[:, 1, 1::2] = b.gy.T
+    B[:, 2, 0::2] = b.gy.T
+    B[:, 2, 1::2] = b.gx.T
+    ref = np.matmul(np.matmul(B.transpose(0, 2, 1), C), B) * b.area[:, None, None]
+    got = b.element_matrices(C)
+    assert np.abs(got - _upper(ref)).max() <= 1e-12 * np.abs(ref).max()
 
 
 def test_element_scatter_drops_negative_dofs_like_set_values_local():
-    dofs = np.array([[0, 1, -1], [1, 2, 3], [-1, 4, 0], [3, 3, 2]], dtype=PETSc.IntType)
-    K = np.random.default_rng(0).normal(size=(4, 3, 3))
+    dofs = np.array([[0, 1, -1], [1, 2, 3], [-1, 4, 0], [3, 4, 2]], dtype=PETSc.IntType)
+    K = _sym(np.random.default_rng(0), 4, 3)
     lgm = PETSc.LGMap().create(np.arange(5, dtype=PETSc.IntType), comm=PETSc.COMM_SELF)
     dense = []
     for add in (lambda A: add_element_matrices(A, dofs, K),
-                lambda A: ElementScatter(dofs, 5).add(A, K)):
+                lambda A: ElementScatter(dofs, 5).add(A, K),
+                lambda A: ElementScatter(dofs, 5, symmetric=True).add(A, _upper(K))):
         A = PETSc.Mat().createAIJ([5, 5], nnz=5, comm=PETSc.COMM_SELF)
         A.setLGMap(lgm, lgm)
         add(A)
@@ -61,8 +95,13 @@ def test_element_scatter_drops_negative_dofs_like_set_values_local():
         dense.append(A.convert("dense").getDenseArray().copy())
     assert np.abs(dense[0]).sum() > 0
     assert np.allclose(dense[0], dense[1], rtol=0, atol=1e-14)
+    assert np.allclose(dense[0], dense[2], rtol=0, atol=1e-14)
     # a pattern with no entries is a no-op
     ElementScatter(np.full((3, 3), -1), 5).add(A, np.ones((3, 3, 3)))
+    ElementScatter(np.full((3, 3), -1), 5, symmetric=True).add(A, np.ones((6, 3)))
+    # the upper-triangle layout cannot represent a cell that repeats a dof
+    with pytest.raises(ValueError, match="repeats a dof"):
+        ElementScatter(np.array([[3, 3, 2]]), 5, symmetric=True)
 
 
 def test_reuse_policy_rebuilds_when_krylov_slows_down():

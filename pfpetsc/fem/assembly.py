@@ -1,8 +1,9 @@
 """Batched assembly over P1 triangles and cohesive cells into PETSc Mat/Vec.
 
 Everything per cell is precomputed once (areas, strain operators, normals, dof maps);
-an assembly is a few numpy array operations, one `Mat.setValuesLocalRCV` call per cell
-kind, and one `np.bincount` per residual. No Python loop over cells or points.
+an assembly is a few numpy array operations, one bincount and one `Mat.setValuesLocalCSR`
+(bulk) or `Mat.setValuesLocalRCV` (cohesive) call per matrix, and one `np.bincount` per
+residual. No Python loop over cells or points.
 
 Interface integration: nodal (2-point Newton–Cotes/Lobatto) rule on each cohesive cell,
 the usual choice for stiff interface elements: the traction at a node depends only on
@@ -65,32 +66,66 @@ class ElementScatter:
     PETSc row by row (MatSetValuesLocal per row, in C): about half the time of one
     MatSetValuesLocal per element (measured 22 against 40 ms for 64k triangles).
     Entries on negative (constrained) dofs are dropped, as MatSetValuesLocal does.
+
+    Two layouts of the element matrices:
+    - ``symmetric=False``: K (n, m, m), every entry;
+    - ``symmetric=True``: K (m (m + 1) / 2, n), the upper triangles only, component-major
+      in the order of ``np.triu_indices(m)``. Each unordered dof pair is summed once
+      and copied to both (r, c) and (c, r), which saves 40 % of the element work.
     """
 
-    def __init__(self, dofs: np.ndarray, nloc: int):
+    def __init__(self, dofs: np.ndarray, nloc: int, symmetric: bool = False):
         dofs = np.asarray(dofs, dtype=np.int64)
         n, m = dofs.shape
-        rows = np.repeat(dofs, m, axis=1).ravel()
-        cols = np.tile(dofs, (1, m)).ravel()
-        ok = (rows >= 0) & (cols >= 0)
+        self.symmetric = symmetric
+        stride = max(nloc, 1)
+        if symmetric:
+            I, J = np.triu_indices(m)
+            r, c = dofs[:, I].T.ravel(), dofs[:, J].T.ravel()   # (pair, cell) order
+            ok = (r >= 0) & (c >= 0)
+            if np.any(ok & (r == c) & np.repeat(I != J, n)):
+                raise ValueError("ElementScatter(symmetric=True): a cell repeats a dof")
+            lo, hi = np.minimum(r[ok], c[ok]), np.maximum(r[ok], c[ok])
+            upair, self.inv = np.unique(lo * stride + hi, return_inverse=True)
+            plo, phi = upair // stride, upair % stride
+            # both orientations of every pair (once on the diagonal) -> CSR entries
+            off = plo != phi
+            rows = np.concatenate([plo, phi[off]])
+            cols = np.concatenate([phi, plo[off]])
+            src = np.concatenate([np.arange(len(upair)), np.flatnonzero(off)])
+            key = rows * stride + cols
+            order = np.argsort(key, kind="stable")
+            uniq = key[order]
+            self.src = src[order]       # CSR entry -> summed pair
+            self.npairs = len(upair)
+            self.shape = (len(I) * n,)
+        else:
+            rows = np.repeat(dofs, m, axis=1).ravel()
+            cols = np.tile(dofs, (1, m)).ravel()
+            ok = (rows >= 0) & (cols >= 0)
+            uniq, self.inv = np.unique(rows[ok] * stride + cols[ok], return_inverse=True)
+            self.src = None
+            self.shape = (n * m * m,)
         # None: every entry is kept (the usual case), so `add` needs no gather
         self.keep = None if ok.all() else np.flatnonzero(ok)
-        stride = max(nloc, 1)
-        key = rows[ok] * stride + cols[ok]
-        uniq, self.inv = np.unique(key, return_inverse=True)
         self.nnz = len(uniq)
-        r = uniq // stride
         self.cols = (uniq % stride).astype(INT)
-        self.indptr = np.concatenate([[0], np.cumsum(np.bincount(r, minlength=nloc))]).astype(INT)
-        self.shape = (n, m * m)
+        self.indptr = np.concatenate(
+            [[0], np.cumsum(np.bincount(uniq // stride, minlength=nloc))]).astype(INT)
+
+    def values(self, K: np.ndarray) -> np.ndarray:
+        """The summed CSR values of the local pattern (rows, then columns, ascending)."""
+        w = np.ascontiguousarray(K).reshape(self.shape)
+        if self.keep is not None:
+            w = w[self.keep]
+        if self.src is None:
+            return np.bincount(self.inv, weights=w, minlength=self.nnz)
+        return np.bincount(self.inv, weights=w, minlength=self.npairs)[self.src]
 
     def add(self, A: PETSc.Mat, K: np.ndarray) -> None:
         if self.nnz == 0:
             return
-        w = K.reshape(self.shape).ravel()
-        v = np.bincount(self.inv, weights=w if self.keep is None else w[self.keep],
-                        minlength=self.nnz)
-        A.setValuesLocalCSR(self.indptr, self.cols, v, addv=ADD)
+        A.setValuesLocalCSR(self.indptr, self.cols, self.values(K), addv=ADD)
 
 
 def scatter_add(nloc: int, dofs: np.ndarray, values: np.ndarray) -> np.ndarray:
@@ -104,6 +139,11 @@ class BulkOperator:
     exactly over each triangle for linear d (strain is constant on a P1 triangle), which
     makes the u-residual the exact derivative of the discrete energy used by the damage
     problem.
+
+    Per-cell arrays are component-major ((3, n) shape-function gradients, (6, n) dofs),
+    so every operation below works on whole contiguous rows: B is never formed (it is
+    mostly zeros), and B^T C B is written out entry by entry over the cells (measured at
+    64k triangles: 9 against 24 ms for batched matmul).
     """
 
     def __init__(self, lm, space_u, lam: np.ndarray, mu: np.ndarray, split: str, k: float,
@@ -113,12 +153,16 @@ class BulkOperator:
         self.k = float(k)
         self.lam = np.asarray(lam, float)
         self.mu = np.asarray(mu, float)
-        self.area, self.dN = p1_gradients(lm.coords[lm.tri])
-        self.B = strain_operator(self.dN)
-        self.Bt = np.ascontiguousarray(self.B.transpose(0, 2, 1))
-        self.dofs = space_u.cell_dofs(lm.tri).astype(INT)
+        self.area, dN = p1_gradients(lm.coords[lm.tri])
+        self.gx = np.ascontiguousarray(dN[:, :, 0].T)     # (3, n) dN_a/dx
+        self.gy = np.ascontiguousarray(dN[:, :, 1].T)
+        self.gxa = self.gx * self.area                     # times the cell area
+        self.gya = self.gy * self.area
+        self.dofs = space_u.cell_dofs(lm.tri).astype(INT)  # (n, 6): [u0x, u0y, u1x, ...]
+        self.dofsT = np.ascontiguousarray(self.dofs.T)
+        self._dofs_flat = self.dofsT.ravel()
         self.nloc = space_u.nlocal_dofs
-        self.scatter = ElementScatter(self.dofs, self.nloc)
+        self.scatter = ElementScatter(self.dofs, self.nloc, symmetric=True)
         # Damage values per triangle vertex; cells of non-cracking materials keep d = 0.
         self.ddofs = None
         self.cracking = np.zeros(len(self.area), dtype=bool)
@@ -127,9 +171,17 @@ class BulkOperator:
             # a material that cannot crack is never degraded (not even by k)
             self.cracking = np.all(self.ddofs >= 0, axis=1) & np.isin(
                 lm.tri_material, [i for i, m in enumerate(lm.materials) if m in space_d.materials])
+        self._last = None  # (u, d, stress, tangent) of the last residual/Jacobian
 
     def strains(self, u: np.ndarray) -> np.ndarray:
-        return np.einsum("nij,nj->ni", self.B, u[self.dofs])
+        """(n, 3) [exx, eyy, gxy] per cell (a view of a component-major array)."""
+        ue = u[self.dofsT]                         # (6, n)
+        ux, uy = ue[0::2], ue[1::2]
+        eps = np.empty((3, len(self.area)))
+        np.einsum("an,an->n", self.gx, ux, out=eps[0])
+        np.einsum("an,an->n", self.gy, uy, out=eps[1])
+        eps[2] = np.einsum("an,an->n", self.gy, ux) + np.einsum("an,an->n", self.gx, uy)
+        return eps.T
 
     def vertex_damage(self, d: np.ndarray | None) -> np.ndarray:
         if d is None or self.ddofs is None:
@@ -144,19 +196,55 @@ class BulkOperator:
             g[c] = mean_square_linear(1.0 - self.vertex_damage(d)[c]) + self.k
         return g
 
-    def response(self, u, d):
+    def response(self, u, d, energies: bool = True):
         eps = self.strains(u)
-        return eps, el.bulk_response(eps, self.lam, self.mu, self.degradation(d), self.split)
+        return eps, el.bulk_response(eps, self.lam, self.mu, self.degradation(d), self.split,
+                                     energies=energies)
+
+    def _stress_tangent(self, u, d):
+        """(sigma, C) at (u, d). SNES evaluates the Jacobian at the point of the residual
+        it just computed, so the last pair is kept: the kernel then runs once per Newton
+        step (the comparison costs ~0.1 ms at 64k cells, the kernel ~10 ms)."""
+        last = self._last
+        if (last is not None and np.array_equal(last[0], u)
+                and (d is None if last[1] is None else d is not None and np.array_equal(last[1], d))):
+            return last[2], last[3]
+        _, (sig, C, _, _) = self.response(u, d, energies=False)
+        self._last = (u.copy(), None if d is None else d.copy(), sig, C)
+        return sig, C
 
     def residual(self, u: np.ndarray, d: np.ndarray | None) -> np.ndarray:
-        _, (sig, _, _, _) = self.response(u, d)
-        r = np.einsum("nji,nj->ni", self.B, sig) * self.area[:, None]
-        return scatter_add(self.nloc, self.dofs, r)
+        sig, _ = self._stress_tangent(u, d)
+        s = sig.T                                   # (3, n) rows sxx, syy, sxy
+        r = np.empty((6, len(self.area)))
+        r[0::2] = self.gxa * s[0] + self.gya * s[2]
+        r[1::2] = self.gya * s[1] + self.gxa * s[2]
+        return np.bincount(self._dofs_flat, weights=r.ravel(), minlength=self.nloc)
+
+    def element_matrices(self, C: np.ndarray) -> np.ndarray:
+        """Upper triangles of area B^T C B, (21, n) in np.triu_indices(6) order."""
+        c = C.transpose(1, 2, 0)                    # (3, 3, n), symmetric
+        gx, gy, gxa, gya = self.gx, self.gy, self.gxa, self.gya
+        # CB[i][2b] and CB[i][2b+1]: row i of C times the x and y columns of B_b
+        cb = np.empty((3, 6, len(self.area)))
+        for i in range(3):
+            cb[i, 0::2] = c[i, 0] * gx + c[i, 2] * gy
+            cb[i, 1::2] = c[i, 1] * gy + c[i, 2] * gx
+        K = np.empty((21, len(self.area)))
+        row = 0
+        for p in range(6):
+            a, comp = divmod(p, 2)
+            # row p of B^T: x dof (dN_a/dx, 0, dN_a/dy), y dof (0, dN_a/dy, dN_a/dx)
+            if comp == 0:
+                K[row:row + 6 - p] = gxa[a] * cb[0, p:] + gya[a] * cb[2, p:]
+            else:
+                K[row:row + 6 - p] = gya[a] * cb[1, p:] + gxa[a] * cb[2, p:]
+            row += 6 - p
+        return K
 
     def add_jacobian(self, A: PETSc.Mat, u: np.ndarray, d: np.ndarray | None) -> None:
-        _, (_, C, _, _) = self.response(u, d)
-        K = np.matmul(np.matmul(self.Bt, C), self.B) * self.area[:, None, None]
-        self.scatter.add(A, K)
+        _, C = self._stress_tangent(u, d)
+        self.scatter.add(A, self.element_matrices(C))
 
     def psi_plus(self, u: np.ndarray) -> np.ndarray:
         return el.psi_plus(self.strains(u), self.lam, self.mu, self.split)

@@ -10,6 +10,7 @@ from petsc4py import PETSc
 
 from .cohesive import split_interfaces
 from .meshdata import MeshData, MeshError
+from .ordering import renumber_split_mesh
 from .plex import LocalMesh, distribute
 
 
@@ -51,14 +52,15 @@ def build_mesh(scene, comm=PETSc.COMM_WORLD) -> LocalMesh:
 
 
 def distribute_mesh(md: MeshData | None, comm=PETSc.COMM_WORLD) -> LocalMesh:
-    """Split the interfaces of rank 0's mesh, build the plex, distribute, check (collective;
-    `md` is only read on rank 0)."""
+    """Split the interfaces of rank 0's mesh, number it along a Hilbert curve (memory
+    locality, mesh/ordering.py), build the plex, distribute, check (collective; `md` is
+    only read on rank 0)."""
     mcomm = comm.tompi4py()
     sm = None
     err = ""
     if comm.getRank() == 0:
         try:
-            sm = split_interfaces(md)
+            sm = renumber_split_mesh(split_interfaces(md))
         except MeshError as e:
             err = str(e)
     err = mcomm.bcast(err, root=0)

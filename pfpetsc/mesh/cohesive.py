@@ -25,6 +25,7 @@ class SplitMesh:
     """A mesh whose interfaces are split: what the DMPlex is built from."""
 
     points: np.ndarray          # (N', 2) original nodes, then the positive-side copies
+    #                             (distribute_mesh renumbers them along a Hilbert curve)
     triangles: np.ndarray       # (M, 3) CCW, fiber-side triangles renumbered to the copies
     cell_material: np.ndarray   # (M,)
     cell_region: np.ndarray     # (M,)

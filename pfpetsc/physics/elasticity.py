@@ -167,6 +167,10 @@ def _set_iso_tangent(C, kL, kI):
 def _spectral_energies(exx, eyy, exy, lam, mu):
     """(psi_plus, psi_minus) of the spectral split."""
     tr, e1, e2, _, _ = _principal(exx, eyy, exy)
+    return _spectral_energies_of(tr, e1, e2, lam, mu)
+
+
+def _spectral_energies_of(tr, e1, e2, lam, mu):
     tp, tn = _pos(tr), _neg(tr)
     p1, p2, n1, n2 = _pos(e1), _pos(e2), _neg(e1), _neg(e2)
     psi_p = 0.5 * lam * tp * tp + mu * (p1 * p1 + p2 * p2)
@@ -206,15 +210,19 @@ def _isotropic_stress(exx, eyy, exy, lam, mu, g, sigma, C):
     _set_iso_tangent(C, gl, g2m)
 
 
+# The kernels get psi_p = psi_m = None when the caller needs no energies (the residual
+# and the Jacobian of the u-problem): that saves about a fifth of the spectral kernel.
 def _kernel_none(exx, eyy, exy, lam, mu, g, sigma, C, psi_p, psi_m):
     _isotropic_stress(exx, eyy, exy, lam, mu, g, sigma, C)
-    psi_p[:] = _psi0(exx, eyy, exy, lam, mu)
-    psi_m[:] = 0.0
+    if psi_p is not None:
+        psi_p[:] = _psi0(exx, eyy, exy, lam, mu)
+        psi_m[:] = 0.0
 
 
 def _kernel_hybrid(exx, eyy, exy, lam, mu, g, sigma, C, psi_p, psi_m):
     _isotropic_stress(exx, eyy, exy, lam, mu, g, sigma, C)
-    psi_p[:], psi_m[:] = _spectral_energies(exx, eyy, exy, lam, mu)
+    if psi_p is not None:
+        psi_p[:], psi_m[:] = _spectral_energies(exx, eyy, exy, lam, mu)
 
 
 def _kernel_spectral(exx, eyy, exy, lam, mu, g, sigma, C, psi_p, psi_m):
@@ -277,7 +285,8 @@ def _kernel_spectral(exx, eyy, exy, lam, mu, g, sigma, C, psi_p, psi_m):
     C[:, 1, 2] = (k1 * py - k2 * px) * q
     C[:, 2, 1] = C[:, 1, 2]
 
-    psi_p[:], psi_m[:] = _spectral_energies(exx, eyy, exy, lam, mu)
+    if psi_p is not None:
+        psi_p[:], psi_m[:] = _spectral_energies_of(tr, e1, e2, lam, mu)
 
 
 def _kernel_voldev(exx, eyy, exy, lam, mu, g, sigma, C, psi_p, psi_m):
@@ -291,7 +300,8 @@ def _kernel_voldev(exx, eyy, exy, lam, mu, g, sigma, C, psi_p, psi_m):
     # restricted to the plane, written in the kL m m^T + kI Is form.
     kL = K * (1.0 + (g - 1.0) * _heaviside(tr)) - g2m / 3.0
     _set_iso_tangent(C, kL, g2m)
-    psi_p[:], psi_m[:] = _voldev_energies(exx, eyy, exy, lam, mu)
+    if psi_p is not None:
+        psi_p[:], psi_m[:] = _voldev_energies(exx, eyy, exy, lam, mu)
 
 
 _KERNELS = {
@@ -301,16 +311,16 @@ _KERNELS = {
     "hybrid": _kernel_hybrid,
 }
 
-# Points are processed in blocks of this size so that the ~30 temporaries and
-# the strided writes into C (n, 3, 3) stay in cache; whole-array evaluation
-# was ~2x slower at n = 1e6.  This is a loop over blocks, not over points.
+# Points are processed in blocks of this size so that the ~30 temporaries stay in
+# cache; whole-array evaluation was ~2x slower at n = 1e6. This is a loop over blocks,
+# not over points.
 _BLOCK = 8192
 
 
 # --------------------------------------------------------------------------
 # public API
 # --------------------------------------------------------------------------
-def bulk_response(eps, lam, mu, g, split):
+def bulk_response(eps, lam, mu, g, split, energies: bool = True):
     """Stress, consistent tangent and energy parts at n integration points.
 
     Parameters
@@ -319,6 +329,7 @@ def bulk_response(eps, lam, mu, g, split):
     lam, mu : scalars or (n,) arrays (one value per point: several materials).
     g : scalar or (n,) array, degradation g(d) at the points.
     split : one of SPLITS.
+    energies : False skips psi_plus / psi_minus (returned as None).
 
     Returns
     -------
@@ -326,6 +337,10 @@ def bulk_response(eps, lam, mu, g, split):
     C : (n, 3, 3), g C_+ + C_-             (hybrid: g C0); symmetric
     psi_plus : (n,), damage-driving energy (undegraded)
     psi_minus : (n,), energy not degraded by g
+
+    sigma and C are stored component-major: ``sigma.T`` (3, n) and
+    ``C.transpose(1, 2, 0)`` (3, 3, n) are contiguous. The kernels write whole
+    component rows that way, and the element assembly reads them the same way.
     """
     _check_split(split)
     eps = _as_strain(eps)
@@ -333,16 +348,16 @@ def bulk_response(eps, lam, mu, g, split):
     params = [_as_param(x, n, name) for x, name in ((lam, "lam"), (mu, "mu"), (g, "g"))]
     kernel = _KERNELS[split]
 
-    sigma = np.empty((n, 3))
-    C = np.empty((n, 3, 3))
-    psi_p = np.empty(n)
-    psi_m = np.empty(n)
+    sigma = np.empty((3, n)).T
+    C = np.empty((3, 3, n)).transpose(2, 0, 1)
+    psi_p = np.empty(n) if energies else None
+    psi_m = np.empty(n) if energies else None
     for start in range(0, n, _BLOCK):
         b = slice(start, start + _BLOCK)
         e = eps[b]
         lam_b, mu_b, g_b = (x if x.ndim == 0 else x[b] for x in params)
-        kernel(e[:, 0], e[:, 1], 0.5 * e[:, 2], lam_b, mu_b, g_b,
-               sigma[b], C[b], psi_p[b], psi_m[b])
+        kernel(e[:, 0], e[:, 1], 0.5 * e[:, 2], lam_b, mu_b, g_b, sigma[b], C[b],
+               None if psi_p is None else psi_p[b], None if psi_m is None else psi_m[b])
     return sigma, C, psi_p, psi_m
 
 

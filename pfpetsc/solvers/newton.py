@@ -22,7 +22,11 @@ def default_options(nglobal: int, atol: float, nranks: int = 1) -> dict:
     # Newton iterations in 287 u-solves).
     opts = {"snes_type": "newtonls", "snes_linesearch_type": "bt", "snes_rtol": 1e-9,
             "snes_atol": atol, "snes_stol": 1e-14, "snes_max_it": 300,
-            "ksp_type": "cg", "ksp_rtol": 1e-10, "pc_rebuild_its": REBUILD_ITS}
+            "ksp_type": "cg", "ksp_rtol": 1e-10, "pc_rebuild_its": REBUILD_ITS,
+            # the true residual decides: CG then skips the preconditioner application
+            # after its last iteration, one triangular solve in four here (measured at
+            # 64k dofs: 54 against 73 MatSolve for the same 48 CG iterations)
+            "ksp_norm_type": "unpreconditioned"}
     if nglobal <= DIRECT_LIMIT:
         # CG on a (possibly old) factor: with a fresh one it stops after one iteration.
         # CHOLMOD on one rank: its triangular solves take half the time of MUMPS's (13
