@@ -203,3 +203,50 @@ def test_failure_on_a_stale_factor_is_retried_with_fresh_ones():
     P.x.zeroEntries()
     s.solve(P.x)
     assert _rel_diff(x_retry, P.x) < 1e-8
+
+
+def test_damage_default_options_pick_the_factor_only_where_it_pays():
+    from pfpetsc.solvers.bounded import DAMAGE_DIRECT_MIN, damage_default_options
+    assert damage_default_options(DAMAGE_DIRECT_MIN - 1, 1)["pc_type"] == "jacobi"
+    big = damage_default_options(DAMAGE_DIRECT_MIN, 1)
+    assert (big["pc_type"], big["pc_factor_mat_solver_type"]) == ("cholesky", "cholmod")
+    assert damage_default_options(10 * DAMAGE_DIRECT_MIN, 2)["pc_type"] == "jacobi"
+
+
+def test_damage_solve_on_a_reused_factor_matches_jacobi():
+    """The AT2 history solve with CG on a reused CHOLMOD factor (large meshes, 1 rank)
+    against CG + Jacobi, over history fields that change a lot between solves."""
+    from pfpetsc.problem.damage import DamageProblem
+    from pfpetsc.solvers.bounded import LinearDamageSolver
+    sc = _scene()
+    lm = build_mesh(sc, PETSc.COMM_SELF)
+    D = DamageProblem(DisplacementProblem(lm, sc, PETSc.COMM_SELF), sc)
+    opts = PETSc.Options()
+    new = {"dfac_ksp_type": "cg", "dfac_pc_type": "cholesky", "dfac_ksp_rtol": 1e-10,
+           "dfac_pc_factor_mat_solver_type": "cholmod", "dfac_ksp_norm_type": "unpreconditioned"}
+    for k, v in new.items():
+        opts[k] = v
+    try:
+        fac = LinearDamageSolver(PETSc.COMM_SELF, D.A, prefix="dfac_")
+    finally:
+        for k in new:
+            opts.delValue("-" + k)
+    assert fac.pc.enabled and fac.ksp.getPC().getType() == "cholesky"
+    rng = np.random.default_rng(7)
+    x_jac, x_fac = D.x.duplicate(), D.x.duplicate()
+    x_jac.zeroEntries()
+    x_fac.zeroEntries()
+    psi = np.zeros(len(D.cells))
+    for k in range(5):
+        psi = psi + rng.random(len(psi)) * 10.0 ** (k - 3)   # grows, by orders of magnitude
+        D.A.zeroEntries()
+        D.op.add_hessian(D.A, psi)
+        D.A.assemble()
+        D._g.setArray(D.op.rhs_history(psi))
+        D.b.zeroEntries()
+        D.D.dm.localToGlobal(D._g, D.b, addv=PETSc.InsertMode.ADD_VALUES)
+        D.solver.solve(D.b, x_jac)
+        fac.solve(D.b, x_fac)
+        assert x_jac.norm() > 0
+        assert _rel_diff(x_fac, x_jac) < 1e-8
+    assert fac.pc.builds < fac.pc.updates   # it did reuse the factor

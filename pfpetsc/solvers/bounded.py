@@ -8,6 +8,30 @@ from .petsc_opts import SolverError, reason_name, set_defaults
 from .reuse import REBUILD_ITS, PreconditionerReuse
 
 
+# On one rank and from this many damage dofs, CG runs on a reused CHOLMOD factor instead
+# of Jacobi (measured per staggered iteration of the elastic steps, 1 rank, 2026-12-14:
+# 69 against 150 ms at 91k d dofs, 184 against 455 ms at 198k; 22 against 31 ms at 32k,
+# where the failure cascade, which rebuilds the factor often, favoured Jacobi: 2.4 against
+# 6.7 s over the paper-resolution run at 10k d dofs, though the VM ran ~1.7x slow then). On more ranks MUMPS's triangular solves
+# cost more than Jacobi's iterations (182k cells, 2 ranks: 139 against 80 ms).
+DAMAGE_DIRECT_MIN = 50_000
+
+
+def damage_default_options(nglobal: int, nranks: int) -> dict:
+    # CG + Jacobi: the operator is a mass matrix (weighted by 2H + Gc/l) plus Gc l times
+    # a stiffness, so with h ~ l its condition number is that of a mass matrix scaled by
+    # (l/h)^2 and Jacobi absorbs the orders of magnitude H varies by near a crack
+    # (measured at 32k dofs: 40-100 iterations, 10 ms a solve). GAMG's default Chebyshev
+    # smoother gave DIVERGED_INDEFINITE_PC here near a debond. The iteration count grows
+    # like l/h, hence the factor on large meshes.
+    opts = {"ksp_type": "cg", "pc_type": "jacobi", "ksp_rtol": 1e-10, "ksp_atol": 1e-14,
+            "ksp_max_it": 10000, "pc_rebuild_its": REBUILD_ITS}
+    if nranks == 1 and nglobal >= DAMAGE_DIRECT_MIN:
+        opts.update({"pc_type": "cholesky", "pc_factor_mat_solver_type": "cholmod",
+                     "ksp_norm_type": "unpreconditioned"})
+    return opts
+
+
 class LinearDamageSolver:
     """(2H + Gc/l) d - Gc l lap d = 2H: SPD, one KSP solve per staggered iteration.
 
@@ -15,15 +39,7 @@ class LinearDamageSolver:
     operator changes only through the history field."""
 
     def __init__(self, comm, A: PETSc.Mat, prefix: str = "d_"):
-        # CG + Jacobi: the operator is a mass matrix (weighted by 2H + Gc/l) plus Gc l times
-        # a stiffness, so with h ~ l its condition number is that of a mass matrix scaled by
-        # (l/h)^2 and Jacobi absorbs the orders of magnitude H varies by near a crack
-        # (measured at 32k dofs: 40-100 iterations, 10 ms a solve, against 60-100 ms for a
-        # reused MUMPS factor; every rank count alike). GAMG's default Chebyshev smoother
-        # gave DIVERGED_INDEFINITE_PC here near a debond.
-        opts = {"ksp_type": "cg", "pc_type": "jacobi", "ksp_rtol": 1e-10, "ksp_atol": 1e-14,
-                "ksp_max_it": 10000, "pc_rebuild_its": REBUILD_ITS}
-        set_defaults(prefix, opts)
+        set_defaults(prefix, damage_default_options(A.getSize()[0], A.getComm().getSize()))
         self.A = A
         self.pc = PreconditionerReuse(A, prefix)
         self.ksp = PETSc.KSP().create(comm=comm)

@@ -309,26 +309,29 @@ def bench_assembly(args) -> list:
         for r in range(reps + 1):
             ops = [
                 ("jac_zero", lambda: A.zeroEntries()),
+                # as in a Newton step: the residual at this point has just run, so the
+                # Jacobian reuses its stress and tangent
                 ("jac_bulk", lambda: B.add_jacobian(A, u, d)),
                 ("jac_coh", lambda: C.add_jacobian(A, u, d, *cargs)),
                 ("jac_matassembly", lambda: A.assemble()),
                 ("jac_total", lambda: P.jacobian(x, A)),
-                ("bulk_kernel", lambda: B.response(u, d)),
-                ("res_bulk", lambda: B.residual(u, d)),
+                ("bulk_kernel", lambda: B.response(u, d, energies=False)),
+                # a residual comes at a new point: without the kept stress and tangent
+                ("res_bulk", lambda: (forget(B), B.residual(u, d))),
                 ("res_coh", lambda: C.residual(u, d, *cargs)),
-                ("res_total", lambda: P.residual(x, f)),
+                ("res_total", lambda: (forget(B), P.residual(x, f))),
             ]
             for name, fn in ops:
                 dt, out = timed(fn)
                 if r > 0:  # first pass: warm-up
                     rec(name, dt)
-            # bulk Jacobian pieces: element matrices and setValuesLocalRCV
-            _, (_, Cm, _, _) = B.response(u, d)
-            dt, K = timed(lambda: np.matmul(np.matmul(B.Bt, Cm), B.B) * B.area[:, None, None])
+            # bulk Jacobian pieces: element matrices and their CSR scatter
+            _, (_, Cm, _, _) = B.response(u, d, energies=False)
+            dt, K = timed(lambda: B.element_matrices(Cm))
             if r > 0:
                 rec("bulk_Ke", dt)
             A.zeroEntries()
-            dt, _ = timed(lambda: newton_free_add(A, B.dofs, K))
+            dt, _ = timed(lambda: B.scatter.add(A, K))
             if r > 0:
                 rec("bulk_setvalues", dt)
             A.assemble()
@@ -362,14 +365,14 @@ def bench_assembly(args) -> list:
             + f"{ntot / med['res_total'] / NRANKS / 1e6:12.2f}" + f"{info.get('newton', 0):7d}")
     say("bulk Jacobian pieces (ms): " + "; ".join(
         f"{s}: kernel {1e3 * m['bulk_kernel']:.2f}, B^T C B {1e3 * m['bulk_Ke']:.2f}, "
-        f"setValuesLocalRCV {1e3 * m['bulk_setvalues']:.2f}, zeroEntries {1e3 * m['jac_zero']:.2f}"
+        f"CSR scatter {1e3 * m['bulk_setvalues']:.2f}, zeroEntries {1e3 * m['jac_zero']:.2f}"
         for s, m, _ in table))
     return rows
 
 
-def newton_free_add(A, dofs, K):
-    from pfpetsc.fem.assembly import add_element_matrices
-    add_element_matrices(A, dofs, K)
+def forget(bulk) -> None:
+    """Drop the stress and tangent the bulk operator keeps from its last evaluation."""
+    bulk._last = None
 
 
 # --------------------------------------------------------------------------------------
