@@ -210,28 +210,38 @@ def test_damage_default_options_pick_the_factor_only_where_it_pays():
     assert damage_default_options(DAMAGE_DIRECT_MIN - 1, 1)["pc_type"] == "jacobi"
     big = damage_default_options(DAMAGE_DIRECT_MIN, 1)
     assert (big["pc_type"], big["pc_factor_mat_solver_type"]) == ("cholesky", "cholmod")
-    assert damage_default_options(10 * DAMAGE_DIRECT_MIN, 2)["pc_type"] == "jacobi"
+    two = damage_default_options(DAMAGE_DIRECT_MIN, 2)
+    assert (two["pc_type"], two["redundant_pc_factor_mat_solver_type"]) == ("redundant", "cholmod")
+    assert damage_default_options(DAMAGE_DIRECT_MIN - 1, 2)["pc_type"] == "jacobi"
+    assert damage_default_options(10 * DAMAGE_DIRECT_MIN, 3)["pc_type"] == "jacobi"
 
 
+@pytest.mark.mpi
 def test_damage_solve_on_a_reused_factor_matches_jacobi():
-    """The AT2 history solve with CG on a reused CHOLMOD factor (large meshes, 1 rank)
-    against CG + Jacobi, over history fields that change a lot between solves."""
+    """The AT2 history solve with CG on a reused CHOLMOD factor (large meshes: on 1 rank, or
+    the whole factor on each of 2) against CG + Jacobi, over history fields that change a
+    lot between solves."""
     from pfpetsc.problem.damage import DamageProblem
     from pfpetsc.solvers.bounded import LinearDamageSolver
+    comm = PETSc.COMM_WORLD
     sc = _scene()
-    lm = build_mesh(sc, PETSc.COMM_SELF)
-    D = DamageProblem(DisplacementProblem(lm, sc, PETSc.COMM_SELF), sc)
+    lm = build_mesh(sc, comm)
+    D = DamageProblem(DisplacementProblem(lm, sc, comm), sc)
     opts = PETSc.Options()
-    new = {"dfac_ksp_type": "cg", "dfac_pc_type": "cholesky", "dfac_ksp_rtol": 1e-10,
-           "dfac_pc_factor_mat_solver_type": "cholmod", "dfac_ksp_norm_type": "unpreconditioned"}
+    new = {"dfac_ksp_type": "cg", "dfac_ksp_rtol": 1e-10, "dfac_ksp_norm_type": "unpreconditioned"}
+    if comm.getSize() == 1:
+        new.update({"dfac_pc_type": "cholesky", "dfac_pc_factor_mat_solver_type": "cholmod"})
+    else:
+        new.update({"dfac_pc_type": "redundant", "dfac_redundant_pc_type": "cholesky",
+                    "dfac_redundant_pc_factor_mat_solver_type": "cholmod"})
     for k, v in new.items():
         opts[k] = v
     try:
-        fac = LinearDamageSolver(PETSc.COMM_SELF, D.A, prefix="dfac_")
+        fac = LinearDamageSolver(comm, D.A, prefix="dfac_")
     finally:
         for k in new:
             opts.delValue("-" + k)
-    assert fac.pc.enabled and fac.ksp.getPC().getType() == "cholesky"
+    assert fac.pc.enabled and fac.ksp.getPC().getType() == new["dfac_pc_type"]
     rng = np.random.default_rng(7)
     x_jac, x_fac = D.x.duplicate(), D.x.duplicate()
     x_jac.zeroEntries()
@@ -250,3 +260,17 @@ def test_damage_solve_on_a_reused_factor_matches_jacobi():
         assert x_jac.norm() > 0
         assert _rel_diff(x_fac, x_jac) < 1e-8
     assert fac.pc.builds < fac.pc.updates   # it did reuse the factor
+
+
+def test_displacement_default_solver_per_size_and_rank_count():
+    from pfpetsc.solvers.newton import DIRECT_LIMIT, REDUNDANT_MAX_RANKS, default_options
+    one = default_options(1000, 1e-9, 1)
+    assert (one["pc_type"], one["pc_factor_mat_solver_type"]) == ("cholesky", "cholmod")
+    two = default_options(1000, 1e-9, REDUNDANT_MAX_RANKS)
+    assert (two["pc_type"], two["redundant_pc_type"],
+            two["redundant_pc_factor_mat_solver_type"]) == ("redundant", "cholesky", "cholmod")
+    many = default_options(1000, 1e-9, REDUNDANT_MAX_RANKS + 1)
+    assert (many["pc_type"], many["pc_factor_mat_solver_type"]) == ("cholesky", "mumps")
+    for n in (1, 2, 8):
+        assert default_options(DIRECT_LIMIT + 1, 1e-9, n)["pc_type"] == "gamg"
+        assert default_options(1000, 1e-9, n)["ksp_norm_type"] == "unpreconditioned"

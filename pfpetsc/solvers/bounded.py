@@ -4,16 +4,19 @@ from __future__ import annotations
 
 from petsc4py import PETSc
 
+from .newton import REDUNDANT_MAX_RANKS
 from .petsc_opts import SolverError, reason_name, set_defaults
 from .reuse import REBUILD_ITS, PreconditionerReuse
 
 
-# On one rank and from this many damage dofs, CG runs on a reused CHOLMOD factor instead
-# of Jacobi (measured per staggered iteration of the elastic steps, 1 rank, 2026-12-14:
-# 69 against 150 ms at 91k d dofs, 184 against 455 ms at 198k; 22 against 31 ms at 32k,
-# where the failure cascade, which rebuilds the factor often, favoured Jacobi: 2.4 against
-# 6.7 s over the paper-resolution run at 10k d dofs, though the VM ran ~1.7x slow then). On more ranks MUMPS's triangular solves
-# cost more than Jacobi's iterations (182k cells, 2 ranks: 139 against 80 ms).
+# From this many damage dofs, CG runs on a reused CHOLMOD factor instead of Jacobi, on one
+# rank and, as for the u-solve (newton.REDUNDANT_MAX_RANKS), on 2 ranks with the whole
+# factor on each. Measured per staggered iteration of the elastic steps, 2026-12-14: 1 rank
+# 69 against 150 ms at 91k d dofs, 184 against 455 ms at 198k, 22 against 31 ms at 32k,
+# where the failure cascade, which rebuilds the factor often, favoured Jacobi (2.4 against
+# 6.7 s over the paper-resolution run at 10k d dofs, though the VM ran ~1.7x slow then);
+# 2 ranks at 198k 133 against 240 ms. MUMPS's distributed solves cost more than Jacobi's
+# iterations (182k cells, 2 ranks: 139 against 80 ms), so Jacobi on more ranks.
 DAMAGE_DIRECT_MIN = 50_000
 
 
@@ -26,9 +29,13 @@ def damage_default_options(nglobal: int, nranks: int) -> dict:
     # like l/h, hence the factor on large meshes.
     opts = {"ksp_type": "cg", "pc_type": "jacobi", "ksp_rtol": 1e-10, "ksp_atol": 1e-14,
             "ksp_max_it": 10000, "pc_rebuild_its": REBUILD_ITS}
-    if nranks == 1 and nglobal >= DAMAGE_DIRECT_MIN:
-        opts.update({"pc_type": "cholesky", "pc_factor_mat_solver_type": "cholmod",
-                     "ksp_norm_type": "unpreconditioned"})
+    if nglobal >= DAMAGE_DIRECT_MIN and nranks <= REDUNDANT_MAX_RANKS:
+        opts["ksp_norm_type"] = "unpreconditioned"
+        if nranks == 1:
+            opts.update({"pc_type": "cholesky", "pc_factor_mat_solver_type": "cholmod"})
+        else:
+            opts.update({"pc_type": "redundant", "redundant_pc_type": "cholesky",
+                         "redundant_pc_factor_mat_solver_type": "cholmod"})
     return opts
 
 

@@ -14,6 +14,15 @@ from .reuse import REBUILD_ITS, PreconditionerReuse
 # against GAMG 5.8 s at 400k. A 2D factor grows like n log n: about 6 GB at 1M dofs.
 DIRECT_LIMIT = 1_000_000
 
+# Up to this many ranks every rank holds the whole factor (PCREDUNDANT, CHOLMOD) instead of
+# MUMPS's distributed one: with the factor reused the u-solve is mostly triangular solves,
+# and MUMPS's distributed ones are slower than one serial CHOLMOD solve. Measured per
+# staggered iteration on 2 ranks, 2026-12-14 (docs/bench/RESULTS_speed_scaling.md): 0.91
+# against 1.83 s at 400k cells, 0.48 against 0.71 s at 219k (two fibers), 0.046 against
+# 0.056 s at 25k. Each rank then needs the factor's memory and the solve does not shrink
+# with more ranks, so beyond 2 (not measurable on this machine) MUMPS stays the choice.
+REDUNDANT_MAX_RANKS = 2
+
 
 def default_options(nglobal: int, atol: float, nranks: int = 1) -> dict:
     # snes_max_it 300, not 50: in the failure cascade of the onset step on the paper mesh
@@ -31,9 +40,16 @@ def default_options(nglobal: int, atol: float, nranks: int = 1) -> dict:
         # CG on a (possibly old) factor: with a fresh one it stops after one iteration.
         # CHOLMOD on one rank: its triangular solves take half the time of MUMPS's (13
         # against 29 ms at 64k dofs, this machine), and with a reused factor those are
-        # most of the linear algebra; MUMPS where the matrix is distributed.
-        opts.update({"pc_type": "cholesky", "ksp_max_it": 60,
-                     "pc_factor_mat_solver_type": "cholmod" if nranks == 1 else "mumps"})
+        # most of the linear algebra; on 2 ranks the same factor on each rank (above),
+        # MUMPS on more.
+        opts["ksp_max_it"] = 60
+        if nranks == 1:
+            opts.update({"pc_type": "cholesky", "pc_factor_mat_solver_type": "cholmod"})
+        elif nranks <= REDUNDANT_MAX_RANKS:
+            opts.update({"pc_type": "redundant", "redundant_pc_type": "cholesky",
+                         "redundant_pc_factor_mat_solver_type": "cholmod"})
+        else:
+            opts.update({"pc_type": "cholesky", "pc_factor_mat_solver_type": "mumps"})
     else:
         opts.update({"pc_type": "gamg", "pc_gamg_threshold": 0.0, "mg_levels_ksp_max_it": 2})
     return opts

@@ -43,11 +43,15 @@ Examples::
 
     python scripts/bench/scaling.py --work /tmp/scal --quick
     python scripts/bench/scaling.py --work /tmp/scal --max-cells 200000 --ranks 1,2
+    python scripts/bench/scaling.py --work /tmp/scal --ranks 2 --tag=_redundant \
+        "--petsc=-u_pc_type redundant -u_redundant_pc_type cholesky \
+        -u_redundant_pc_factor_mat_solver_type cholmod"
 """
 from __future__ import annotations
 
 import argparse
 import os
+import shlex
 import sys
 import time
 
@@ -156,7 +160,8 @@ def markdown(rows, args) -> str:
             ("maxrss_mib_sum", "RSS all ranks [MiB]"), ("elapsed_s", "elapsed [s]"),
             ("loadavg_end", "load avg")]
     out = [f"Scaling: {len(rows)} runs, loading.max_strain={args.max_strain:g}, "
-           f"step={args.step:g}; {time.strftime('%Y-%m-%d %H:%M')}", "",
+           f"step={args.step:g}; {time.strftime('%Y-%m-%d %H:%M')}"
+           + (f"; PETSc options: `{args.petsc}`" if args.petsc else ""), "",
            "| " + " | ".join(c[1] for c in cols) + " |", "|" + "---|" * len(cols)]
     for r in rows:
         out.append("| " + " | ".join(fmt(r.get(k), k) for k, _ in cols) + " |")
@@ -188,9 +193,16 @@ def main(argv=None):
     ap.add_argument("--timeout", type=float, default=900.0)
     ap.add_argument("--sizes-only", action="store_true",
                     help="only build the meshes and print their sizes")
+    ap.add_argument("--petsc", default="",
+                    help="extra PETSc options for every run, one string written "
+                         "'--petsc=-opt val ...' (e.g. a different u-solver); the run "
+                         "folders get --tag in their names")
+    ap.add_argument("--tag", default="",
+                    help="suffix of the run folders (<case>-np<R><tag>), e.g. --tag=_redundant")
     ap.add_argument("--csv", default=None)
     ap.add_argument("--md", default=None)
     args = ap.parse_args(argv)
+    petsc_args = shlex.split(args.petsc)
     if args.quick:
         args.max_strain = min(args.max_strain, 2 * args.step)
     ranks = [int(x) for x in args.ranks.split(",") if x.strip()]
@@ -230,8 +242,9 @@ def main(argv=None):
                              "loading.initial_step": args.step, "loading.max_step": args.step,
                              "output.fields": False, "output.plots": False})
             print(f"run {name} on {r} rank(s) ({cells} cells)", flush=True)
-            res = cli_runs.run_case(f"{name}-np{r}", args.work, scene, run_sets, r,
-                                    args.force, args.timeout, memory=True)
+            res = cli_runs.run_case(f"{name}-np{r}{args.tag}", args.work, scene, run_sets, r,
+                                    args.force, args.timeout, memory=True,
+                                    petsc_args=petsc_args)
             row.update({"status": res["status"], "error": res["error"],
                         "elapsed_s": res["elapsed_s"], "loadavg_end": res.get("loadavg_end")})
             row.update(measure(res))
