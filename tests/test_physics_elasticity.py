@@ -433,6 +433,19 @@ def test_vectorised_equals_per_point(split):
 
 
 @pytest.mark.parametrize("split", ALL)
+def test_without_energies_stress_and_tangent_are_unchanged(split):
+    """energies=False (the u-assembly's call) skips psi+/psi- and nothing else; the
+    arrays are component-major views (the assembly reads sigma.T and C.transpose(1, 2, 0))."""
+    eps = np.concatenate(list(ALL_SETS.values()))
+    lam, mu, g = materials(eps, "per_point")
+    full = el.bulk_response(eps, lam, mu, g, split)
+    sig, C, pp, pm = el.bulk_response(eps, lam, mu, g, split, energies=False)
+    assert pp is None and pm is None
+    assert np.array_equal(sig, full[0]) and np.array_equal(C, full[1])
+    assert sig.T.flags.c_contiguous and C.transpose(1, 2, 0).flags.c_contiguous
+
+
+@pytest.mark.parametrize("split", ALL)
 def test_large_n_is_split_invariant(split):
     # results must not depend on how the points are batched (the module
     # processes blocks internally; per-point parameters must follow).

@@ -274,3 +274,33 @@ def test_displacement_default_solver_per_size_and_rank_count():
     for n in (1, 2, 8):
         assert default_options(DIRECT_LIMIT + 1, 1e-9, n)["pc_type"] == "gamg"
         assert default_options(1000, 1e-9, n)["ksp_norm_type"] == "unpreconditioned"
+
+
+def test_kept_stress_and_tangent_follow_in_place_changes_of_u_and_d():
+    """The bulk operator keeps the last (sigma, C); the arrays it is given are views
+    that the caller changes in place, so a change of either must be seen."""
+    sc = _scene()
+    lm = build_mesh(sc, PETSc.COMM_SELF)
+    P = DisplacementProblem(lm, sc, PETSc.COMM_SELF)
+    from pfpetsc.problem.damage import DamageProblem
+    DamageProblem(P, sc)                       # gives P its damage array
+    b = P.bulk
+    P.set_load(2e-4)
+    P.solver.solve(P.x)
+    P._to_local(P.x)
+
+    def fresh():
+        keep, b._last = b._last, None
+        try:
+            return b.residual(P.u, P.d)
+        finally:
+            b._last = keep
+
+    r0 = b.residual(P.u, P.d)
+    assert np.array_equal(b.residual(P.u, P.d), r0)          # kept: same point
+    _smooth_damage(P, lm, 0.5)                                 # d changed in place
+    r1 = b.residual(P.u, P.d)
+    assert not np.allclose(r1, r0) and np.array_equal(r1, fresh())
+    P.u *= 1.1                                                 # u changed in place
+    r2 = b.residual(P.u, P.d)
+    assert not np.allclose(r2, r1) and np.array_equal(r2, fresh())

@@ -37,16 +37,6 @@ def p1_gradients(x: np.ndarray):
     return 0.5 * det, dN
 
 
-def strain_operator(dN: np.ndarray) -> np.ndarray:
-    """(n, 3, 6) Voigt B: [exx, eyy, gxy] = B @ [u0x, u0y, u1x, u1y, u2x, u2y]."""
-    B = np.zeros((len(dN), 3, 6))
-    B[:, 0, 0::2] = dN[:, :, 0]
-    B[:, 1, 1::2] = dN[:, :, 1]
-    B[:, 2, 0::2] = dN[:, :, 1]
-    B[:, 2, 1::2] = dN[:, :, 0]
-    return B
-
-
 def mean_square_linear(f: np.ndarray) -> np.ndarray:
     """Exact mean over a triangle of f^2 for f linear with vertex values f (n, 3)."""
     return (np.einsum("ni,ni->n", f, f) + f[:, 0] * f[:, 1] + f[:, 0] * f[:, 2]
