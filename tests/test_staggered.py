@@ -119,6 +119,37 @@ def test_a_failed_step_to_the_located_onset_is_not_retried_at_the_same_load():
     assert tried[-1] != pytest.approx(1.0005e-3)      # never the failing load again
 
 
+def test_a_failed_crossing_keeps_the_located_onset():
+    """The step to the located onset fails (in the failure cascade); a later plain step
+    crosses. The onset is still the located load (a property of the intact solves), and
+    the crossing step's own load is reported apart."""
+    from pfpetsc.solvers.petsc_opts import SolverError
+
+    class Breaks:
+        staggered, broken_new = 5, 3
+
+    def step(t):
+        if abs(t - 1.0e-3 * 1.0005) < 1e-12:
+            raise SolverError("displacement (SNES u_)", "DIVERGED_LINE_SEARCH", "")
+        return Breaks() if t > 1.0e-3 else EasyStep()
+    st = LoadStepper(StepControl(initial=2e-3, minimum=1e-7, maximum=1e-2),
+                     save=lambda: None, restore=lambda s: None, step=step,
+                     locate_onset=lambda lo, hi, s: 1.0e-3, onset_tol=1e-3)
+    t, _ = st.advance(0.0)                     # failed at 1.0005e-3, then 1e-3: intact
+    assert t == pytest.approx(1e-3) and not st.onset_found
+    assert st.located_failed == pytest.approx(1e-3)
+    t, stats = st.advance(t)                   # a plain step crosses
+    assert stats.broken_new and st.onset_found and t > 1.0005e-3
+    assert st.onset_located == pytest.approx(1e-3)
+    assert st.onset_load(t) == pytest.approx(1.0005e-3)
+
+
+def test_without_location_the_onset_is_the_crossing_load():
+    st = LoadStepper(StepControl(initial=1e-3, minimum=1e-7, maximum=1e-2),
+                     save=lambda: None, restore=lambda s: None, step=lambda t: EasyStep())
+    assert st.onset_located is None and st.onset_load(2.5e-3) == 2.5e-3
+
+
 def test_a_failed_step_at_the_predicted_onset_is_not_retried_at_the_same_load():
     from pfpetsc.solvers.petsc_opts import SolverError
     tried = []

@@ -159,6 +159,8 @@ def run_scene(scene, out_dir, restart: bool = False, verbosity: int = 1, comm=No
         stepper.inc = float(loop["inc"])
     stepper.onset_found = bool(loop["onset_found"])
     stepper.retries = int(loop["retries"])
+    stepper._skip_locate = bool(loop.get("skip_locate", False))
+    stepper.located_failed = loop.get("located_failed")
     max_strain = float(g("loading.max_strain") or 0.03)
     stop_drop = float(g("loading.stop_drop") or 0.7)
     every = int(g("output.every") or 10)
@@ -189,6 +191,8 @@ def run_scene(scene, out_dir, restart: bool = False, verbosity: int = 1, comm=No
         loop["inc"] = stepper.inc
         loop["onset_found"] = stepper.onset_found
         loop["retries"] = stepper.retries
+        loop["skip_locate"] = stepper._skip_locate
+        loop["located_failed"] = stepper.located_failed
         loop["work"] = sim.ledger.work
         loop["wall_before_now"] = loop["wall_before"] + time.perf_counter() - t_start
         with phase("checkpoint"):
@@ -243,7 +247,10 @@ def run_scene(scene, out_dir, restart: bool = False, verbosity: int = 1, comm=No
                 loop["totals"][k] += int(getattr(st, k))
             events = []
             if st.broken_new and loop["onset"] is None:
-                loop["onset"] = {"step": step, "strain": ex, "stress_drop_to": sx}
+                # the located onset if there is one: below the crossing step's strain
+                # when the step to the located onset failed and a plain step crossed
+                loop["onset"] = {"step": step, "strain": stepper.onset_load(ex),
+                                 "crossed_at": ex, "stress_drop_to": sx}
                 loop["onset_located"] = stepper.onset_located is not None
                 loop["theta_d"] = sim.debond_angle()
                 mark("onset", step)
@@ -369,9 +376,12 @@ def build_summary(scene, sim, loop, dofs, msum, stop_reason, ok, wall, stepper) 
         "wall_time_s": round(wall, 3),
         "onset_strain": on["strain"] if on else None, "onset_stress": onset_stress(loop),
         "onset_stress_after_drop": on["stress_drop_to"] if on else None,
-        # False: a step to the located onset failed and a smaller plain step crossed it,
-        # so the onset is only known within that step
+        # False: the onset was not located (a step to the predicted onset failed first,
+        # or location is off), so it is only known within the step that crossed it
         "onset_located": loop.get("onset_located"),
+        # the strain of the step in which the first interface points broke: the onset
+        # strain itself, unless the step to the located onset failed (then higher)
+        "onset_crossed_strain": on.get("crossed_at", on["strain"]) if on else None,
         "peak_stress": peak[0], "peak_strain": peak[1],
         "debond_angle_deg": loop["theta_d"], "kink_angle_deg": loop["theta_k"],
         "events": {k: int(v) for k, v in loop["events"].items()},

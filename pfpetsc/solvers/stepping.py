@@ -47,6 +47,11 @@ class LoadStepper:
         self.locate_onset = locate_onset
         self._skip_locate = False   # a step failed before the onset: plain steps from then
         self.onset_located = None   # the located onset load, once the onset is crossed
+        # A located onset whose crossing step failed. The location comes from intact
+        # solves and stays valid: the criterion reaches 1 there whatever happens in the
+        # failure cascade after it, so it is still the onset when a later, plain step
+        # crosses (that step only computes the cascade from a higher load).
+        self.located_failed = None
 
     def next_target(self, load: float, cap: float | None = None) -> float:
         target = load + (self.inc if cap is None else min(self.inc, cap))
@@ -57,6 +62,14 @@ class LoadStepper:
             if star is not None and star < target * (1 + self.onset_tol):
                 target = self._just_above(star, load)
         return target
+
+    def onset_load(self, crossed: float) -> float:
+        """The load reported as the onset, given the load of the step that crossed it: the
+        target just above the located onset when there is one (the crossing step itself
+        in the usual case), else that step's load."""
+        if self.onset_located is None:
+            return crossed
+        return min(crossed, self._just_above(self.onset_located, 0.0))
 
     def _just_above(self, star: float, load: float) -> float:
         """A target just past the onset load `star` (and past `load`)."""
@@ -99,10 +112,13 @@ class LoadStepper:
                 # Before the onset, a target pinned by the predictor or the location
                 # would be the same load again after a failure (measured: the paper mesh
                 # retried 0.0187814 until min_step): from now on plain, smaller increments
-                # (the onset is then found within an increment, no longer to onset_tol;
-                # summary onset_located = false).
+                # (the cascade is then computed from a higher load; the location stays
+                # valid, `located_failed`; without one, the onset is only known within the
+                # increment that crossed it: summary onset_located = false).
                 if not self.onset_found:
                     self._skip_locate = True
+                    if located is not None:
+                        self.located_failed = located
                 self.inc *= self.c.shrink
                 self.log(f"step to {target:.6g} failed ({e}); retrying with increment {self.inc:.3g}")
                 if self.inc < self.c.minimum:
@@ -116,6 +132,6 @@ class LoadStepper:
                 self.inc = max(self.inc * self.c.shrink, self.c.minimum)
             if stats.broken_new and not self.onset_found:
                 self.onset_found = True
-                self.onset_located = located
+                self.onset_located = located if located is not None else self.located_failed
             self.last_increment = target - load
             return target, stats
