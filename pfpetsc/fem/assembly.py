@@ -67,7 +67,6 @@ class ElementScatter:
     def __init__(self, dofs: np.ndarray, nloc: int, symmetric: bool = False):
         dofs = np.asarray(dofs, dtype=np.int64)
         n, m = dofs.shape
-        self.symmetric = symmetric
         stride = max(nloc, 1)
         if symmetric:
             I, J = np.triu_indices(m)
@@ -150,7 +149,6 @@ class BulkOperator:
         self.gya = self.gy * self.area
         self.dofs = space_u.cell_dofs(lm.tri).astype(INT)  # (n, 6): [u0x, u0y, u1x, ...]
         self.dofsT = np.ascontiguousarray(self.dofs.T)
-        self._dofs_flat = self.dofsT.ravel()
         self.nloc = space_u.nlocal_dofs
         self.scatter = ElementScatter(self.dofs, self.nloc, symmetric=True)
         # Damage values per triangle vertex; cells of non-cracking materials keep d = 0.
@@ -209,7 +207,7 @@ class BulkOperator:
         r = np.empty((6, len(self.area)))
         r[0::2] = self.gxa * s[0] + self.gya * s[2]
         r[1::2] = self.gya * s[1] + self.gxa * s[2]
-        return np.bincount(self._dofs_flat, weights=r.ravel(), minlength=self.nloc)
+        return np.bincount(self.dofsT.ravel(), weights=r.ravel(), minlength=self.nloc)
 
     def element_matrices(self, C: np.ndarray) -> np.ndarray:
         """Upper triangles of area B^T C B, (21, n) in np.triu_indices(6) order."""

@@ -159,7 +159,7 @@ def run_scene(scene, out_dir, restart: bool = False, verbosity: int = 1, comm=No
         stepper.inc = float(loop["inc"])
     stepper.onset_found = bool(loop["onset_found"])
     stepper.retries = int(loop["retries"])
-    stepper._skip_locate = bool(loop.get("skip_locate", False))
+    stepper.skip_locate = bool(loop.get("skip_locate", False))
     stepper.located_failed = loop.get("located_failed")
     max_strain = float(g("loading.max_strain") or 0.03)
     stop_drop = float(g("loading.stop_drop") or 0.7)
@@ -191,7 +191,7 @@ def run_scene(scene, out_dir, restart: bool = False, verbosity: int = 1, comm=No
         loop["inc"] = stepper.inc
         loop["onset_found"] = stepper.onset_found
         loop["retries"] = stepper.retries
-        loop["skip_locate"] = stepper._skip_locate
+        loop["skip_locate"] = stepper.skip_locate
         loop["located_failed"] = stepper.located_failed
         loop["work"] = sim.ledger.work
         loop["wall_before_now"] = loop["wall_before"] + time.perf_counter() - t_start

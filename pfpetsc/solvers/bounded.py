@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from petsc4py import PETSc
 
-from .newton import REDUNDANT_MAX_RANKS
+from .newton import REDUNDANT_MAX_RANKS, factor_options
 from .petsc_opts import SolverError, reason_name, set_defaults
 from .reuse import REBUILD_ITS, PreconditionerReuse
 
@@ -31,11 +31,7 @@ def damage_default_options(nglobal: int, nranks: int) -> dict:
             "ksp_max_it": 10000, "pc_rebuild_its": REBUILD_ITS}
     if nglobal >= DAMAGE_DIRECT_MIN and nranks <= REDUNDANT_MAX_RANKS:
         opts["ksp_norm_type"] = "unpreconditioned"
-        if nranks == 1:
-            opts.update({"pc_type": "cholesky", "pc_factor_mat_solver_type": "cholmod"})
-        else:
-            opts.update({"pc_type": "redundant", "redundant_pc_type": "cholesky",
-                         "redundant_pc_factor_mat_solver_type": "cholmod"})
+        opts.update(factor_options(nranks))
     return opts
 
 

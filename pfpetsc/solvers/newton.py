@@ -24,6 +24,17 @@ DIRECT_LIMIT = 1_000_000
 REDUNDANT_MAX_RANKS = 2
 
 
+def factor_options(nranks: int) -> dict:
+    """The Cholesky preconditioner for `nranks` ranks (u- and d-solves alike): CHOLMOD on
+    one rank, the whole CHOLMOD factor on each rank up to REDUNDANT_MAX_RANKS, MUMPS above."""
+    if nranks == 1:
+        return {"pc_type": "cholesky", "pc_factor_mat_solver_type": "cholmod"}
+    if nranks <= REDUNDANT_MAX_RANKS:
+        return {"pc_type": "redundant", "redundant_pc_type": "cholesky",
+                "redundant_pc_factor_mat_solver_type": "cholmod"}
+    return {"pc_type": "cholesky", "pc_factor_mat_solver_type": "mumps"}
+
+
 def default_options(nglobal: int, atol: float, nranks: int = 1) -> dict:
     # snes_max_it 300, not 50: in the failure cascade of the onset step on the paper mesh
     # (h = l/2) Newton converges, but slowly (measured: with 50 every crossing of the onset
@@ -43,13 +54,7 @@ def default_options(nglobal: int, atol: float, nranks: int = 1) -> dict:
         # most of the linear algebra; on 2 ranks the same factor on each rank (above),
         # MUMPS on more.
         opts["ksp_max_it"] = 60
-        if nranks == 1:
-            opts.update({"pc_type": "cholesky", "pc_factor_mat_solver_type": "cholmod"})
-        elif nranks <= REDUNDANT_MAX_RANKS:
-            opts.update({"pc_type": "redundant", "redundant_pc_type": "cholesky",
-                         "redundant_pc_factor_mat_solver_type": "cholmod"})
-        else:
-            opts.update({"pc_type": "cholesky", "pc_factor_mat_solver_type": "mumps"})
+        opts.update(factor_options(nranks))
     else:
         opts.update({"pc_type": "gamg", "pc_gamg_threshold": 0.0, "mg_levels_ksp_max_it": 2})
     return opts

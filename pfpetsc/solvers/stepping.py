@@ -45,7 +45,7 @@ class LoadStepper:
         self.retries = 0
         self.last_increment = 0.0
         self.locate_onset = locate_onset
-        self._skip_locate = False   # a step failed before the onset: plain steps from then
+        self.skip_locate = False   # a step failed before the onset: plain steps from then
         self.onset_located = None   # the located onset load, once the onset is crossed
         # A located onset whose crossing step failed. The location comes from intact
         # solves and stays valid: the criterion reaches 1 there whatever happens in the
@@ -57,7 +57,7 @@ class LoadStepper:
         target = load + (self.inc if cap is None else min(self.inc, cap))
         # (after a failed step at the predicted/located onset the predictor would pin the
         # retry to the same load: plain increments then)
-        if not self.onset_found and self.predict_onset is not None and not self._skip_locate:
+        if not self.onset_found and self.predict_onset is not None and not self.skip_locate:
             star = self.predict_onset()
             if star is not None and star < target * (1 + self.onset_tol):
                 target = self._just_above(star, load)
@@ -78,7 +78,7 @@ class LoadStepper:
     def _near_onset(self, target: float) -> bool:
         """Worth locating the onset before this step: no failure yet, and the linear
         predictor puts it within 10 % above the target (or cannot predict)."""
-        if self.onset_found or self.locate_onset is None or self._skip_locate:
+        if self.onset_found or self.locate_onset is None or self.skip_locate:
             return False
         star = self.predict_onset() if self.predict_onset is not None else None
         return star is None or star < 1.1 * target
@@ -116,7 +116,7 @@ class LoadStepper:
                 # valid, `located_failed`; without one, the onset is only known within the
                 # increment that crossed it: summary onset_located = false).
                 if not self.onset_found:
-                    self._skip_locate = True
+                    self.skip_locate = True
                     if located is not None:
                         self.located_failed = located
                 self.inc *= self.c.shrink
