@@ -3,6 +3,7 @@ from __future__ import annotations
 
 from petsc4py import PETSc
 
+from .linesearch import EnergyLineSearch, ResidualProbe
 from .petsc_opts import SolverError, reason_name, set_defaults
 from .reuse import REBUILD_ITS, PreconditionerReuse
 
@@ -35,12 +36,17 @@ def factor_options(nranks: int) -> dict:
     return {"pc_type": "cholesky", "pc_factor_mat_solver_type": "mumps"}
 
 
-def default_options(nglobal: int, atol: float, nranks: int = 1) -> dict:
+def default_options(nglobal: int, atol: float, nranks: int = 1,
+                    energy_linesearch: bool = True) -> dict:
+    # The energy line search (linesearch.py) chooses the step length and `basic` takes it;
+    # without it, backtracking on the residual norm (bt), which stalls in the onset cascade
+    # at h_fine <= l/3 (docs/solvers.md, "Known hard spot").
     # snes_max_it 300, not 50: in the failure cascade of the onset step on the paper mesh
     # (h = l/2) Newton converges, but slowly (measured: with 50 every crossing of the onset
     # failed and the run ended at min_step; with 300 the run finishes in 151 s, 1016
     # Newton iterations in 287 u-solves).
-    opts = {"snes_type": "newtonls", "snes_linesearch_type": "bt", "snes_rtol": 1e-9,
+    opts = {"snes_type": "newtonls", "snes_linesearch_type": "basic" if energy_linesearch else "bt",
+            "snes_rtol": 1e-9,
             "snes_atol": atol, "snes_stol": 1e-14, "snes_max_it": 300,
             "ksp_type": "cg", "ksp_rtol": 1e-10, "pc_rebuild_its": REBUILD_ITS,
             # the true residual decides: CG then skips the preconditioner application
@@ -63,7 +69,9 @@ def default_options(nglobal: int, atol: float, nranks: int = 1) -> dict:
 class NewtonSolver:
     """Owns one SNES, its Jacobian and residual vectors; built once, reused every solve.
 
-    `problem` provides residual(x, f) and jacobian(x, A) on global vectors. The
+    `problem` provides residual(x, f) and jacobian(x, A) on global vectors; residual is
+    the gradient of a convex potential (the u-problem at a frozen state), which the energy
+    line search relies on (`-<prefix>energy_linesearch false` switches it off). The
     preconditioner is reused across solves while the Krylov solver converges quickly on
     it (see REBUILD_ITS); a solve that fails on an old preconditioner is repeated once
     with a fresh one at every Newton iteration, so reuse never turns a solvable step
@@ -76,19 +84,25 @@ class NewtonSolver:
         self.A = A
         self.f = A.createVecLeft()
         self._x0 = A.createVecLeft()
-        set_defaults(prefix, default_options(A.getSize()[0], atol, A.getComm().getSize()))
+        energy = PETSc.Options(prefix).getBool("energy_linesearch", True)
+        set_defaults(prefix, default_options(A.getSize()[0], atol, A.getComm().getSize(), energy))
+        self.probe = ResidualProbe(problem.residual, self.f)
+        self.linesearch = EnergyLineSearch(self.f, self.probe) if energy else None
         self.pc = PreconditionerReuse(A, prefix, near_null)
         snes = PETSc.SNES().create(comm=comm)
         snes.setOptionsPrefix(prefix)
         snes.setFunction(self._residual, self.f)
         snes.setJacobian(self._jacobian, A, self.pc.P)
+        if self.linesearch is not None:
+            snes.setLineSearchPreCheck(self.linesearch)
         snes.setFromOptions()
         self.snes = snes
         self.stats = {"solves": 0, "newton": 0, "linear": 0, "retries": 0}
         self.last = {}
 
     def _residual(self, snes, x, f):
-        self.problem.residual(x, f)
+        if not self.probe.take(x, f):
+            self.problem.residual(x, f)
 
     def _jacobian(self, snes, x, J, P):
         self.problem.jacobian(x, J)
@@ -122,6 +136,8 @@ class NewtonSolver:
         return its
 
     def _solve(self, x):
+        # the frozen state may have changed since the last probe
+        self.probe.forget()
         self.snes.solve(None, x)
         reason = self.snes.getConvergedReason()
         its = self.snes.getIterationNumber()

@@ -13,13 +13,22 @@ class SolverError(RuntimeError):
         super().__init__(f"{what} did not converge (reason {reason}){': ' + detail if detail else ''}")
 
 
+# the options this module wrote, with the value as stored: a later solver of another size
+# in the same process (tests, benchmarks) gets its own defaults, not the first one's
+_written: dict = {}
+
+
 def set_defaults(prefix: str, defaults: dict) -> None:
-    """Put `defaults` in the options database under `prefix` unless already given."""
+    """Put `defaults` in the options database under `prefix` unless given by the user
+    (command line, scene, or code that set them): values this function wrote earlier are
+    replaced by the new defaults."""
     opts = PETSc.Options()
     for key, val in defaults.items():
         name = prefix + key
-        if not opts.hasName(name):
+        ours = name in _written and opts.hasName(name) and opts.getString(name) == _written[name]
+        if ours or not opts.hasName(name):
             opts[name] = val
+            _written[name] = opts.getString(name)
 
 
 def reason_name(enum_cls, reason: int) -> str:
