@@ -75,6 +75,10 @@ def test_single_fiber_shows_the_failure_sequence(runs):
     # nothing left unconverged, energy balance closes on stable steps
     assert all(r["converged"] == 1 for r in rows)
     assert s["energy_balance"]["stable_step_error_max"] < 1e-3
+    # every energy line search met its curvature condition
+    it = s["iterations"]
+    assert it["u_linesearch_unresolved"] == 0
+    assert it["u_linesearch_residuals"] >= it["u_steps_shortened"] >= 0
 
 
 @pytest.mark.mpi

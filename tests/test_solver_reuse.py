@@ -274,6 +274,9 @@ def test_displacement_default_solver_per_size_and_rank_count():
     for n in (1, 2, 8):
         assert default_options(DIRECT_LIMIT + 1, 1e-9, n)["pc_type"] == "gamg"
         assert default_options(1000, 1e-9, n)["ksp_norm_type"] == "unpreconditioned"
+    # the energy line search picks the step and `basic` takes it; bt without it
+    assert one["snes_linesearch_type"] == "basic"
+    assert default_options(1000, 1e-9, 1, energy_linesearch=False)["snes_linesearch_type"] == "bt"
 
 
 def test_kept_stress_and_tangent_follow_in_place_changes_of_u_and_d():

@@ -215,6 +215,7 @@ def run_scene(scene, out_dir, restart: bool = False, verbosity: int = 1, comm=No
 
     with stage("stepping"):
         row = None
+        ls_seen = _linesearch_counts(sim.disp.solver)
         while loop["strain"] < max_strain * (1 - 1e-12):
             try:
                 target, st = stepper.advance(loop["strain"], cap=max_strain - loop["strain"])
@@ -245,6 +246,10 @@ def run_scene(scene, out_dir, restart: bool = False, verbosity: int = 1, comm=No
             loop["prev_energy"] = e_sum
             for k in ("staggered", "newton", "linear"):
                 loop["totals"][k] += int(getattr(st, k))
+            ls_now = _linesearch_counts(sim.disp.solver)
+            for k, v in ls_now.items():
+                loop["totals"][k] = loop["totals"].get(k, 0) + v - ls_seen.get(k, 0)
+            ls_seen = ls_now
             events = []
             if st.broken_new and loop["onset"] is None:
                 # the located onset if there is one: below the crossing step's strain
@@ -395,6 +400,18 @@ def build_summary(scene, sim, loop, dofs, msum, stop_reason, ok, wall, stepper) 
         "version": _version(),
         "date": time.strftime("%Y-%m-%d %H:%M:%S"),
     }
+
+
+def _linesearch_counts(solver) -> dict:
+    """Newton steps the energy line search shortened, the residuals it spent on them and
+    the searches that ended without meeting the curvature condition, counted by this
+    process (the run's totals add their increments per step, so they survive restarts)."""
+    ls = solver.linesearch
+    if ls is None:
+        return {}
+    return {"u_steps_shortened": ls.stats["shortened"],
+            "u_linesearch_residuals": ls.stats["extra_residuals"],
+            "u_linesearch_unresolved": ls.stats["unresolved"]}
 
 
 def _version() -> str:

@@ -24,6 +24,7 @@ from __future__ import annotations
 from typing import Callable
 
 import numpy as np
+from mpi4py import MPI
 from petsc4py import PETSc
 
 # |φ'(λ)| ≤ CURVATURE |φ'(0)|: a strong-Wolfe curvature condition; 0.1 is the usual choice
@@ -62,18 +63,13 @@ class ResidualProbe:
         if not valid:
             return False
         same = np.array_equal(x.getArray(readonly=True), self.x.getArray(readonly=True))
-        if not self._comm.allreduce(same, op=_land()):
+        if not self._comm.allreduce(same, op=MPI.LAND):
             return False
         self.f.copy(f)
         return True
 
     def forget(self) -> None:
         self._valid = False
-
-
-def _land():
-    from mpi4py import MPI
-    return MPI.LAND
 
 
 class EnergyLineSearch:
@@ -129,16 +125,17 @@ class EnergyLineSearch:
     def _bracketed_root(self, x, y, s0, s1, tol) -> float:
         """Root of the monotone φ' in [0, 1] (φ'(0) < 0 < φ'(1)), stopped at |φ'| <= tol.
 
-        φ' is piecewise linear with kinks of contrast up to 1/k_res, so neither regula falsi
-        (it creeps along the flat piece) nor Brent's method (it keeps the point of smallest
-        |φ'|, on the flat piece, as its best guess) does well. A secant through the last two
-        points on one side of the root is exact once both lie on the root's linear piece;
-        it is taken when it falls inside the bracket, regula falsi otherwise, and a bisection
-        whenever the bracket did not halve over the last two residuals."""
+        φ' is piecewise smooth, nearly linear between kinks whose slopes differ by up to
+        1/k_res, so neither regula falsi (it creeps along the flat piece) nor Brent's method
+        (it keeps the point of smallest |φ'|, on the flat piece, as its best guess) does
+        well. A secant through the last two points on one side of the root is exact once
+        both lie on the root's linear piece; it is taken when it falls inside the bracket,
+        regula falsi otherwise, and a bisection whenever the last residual did not halve the
+        bracket (so the bracket at least halves every second residual)."""
         lo, slo, hi, shi = 0.0, s0, 1.0, s1
         sides = {False: [(0.0, s0)], True: [(1.0, s1)]}  # points with φ' < 0 / > 0
         last = True
-        widths = [2.0, 1.0]  # the first residual may go to regula falsi
+        widths = [2.0, 1.0]  # bracket widths; the first residual may go to regula falsi
         for _ in range(self.max_evals):
             lam = None
             pts = sides[last]

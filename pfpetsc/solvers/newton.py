@@ -40,7 +40,7 @@ def default_options(nglobal: int, atol: float, nranks: int = 1,
                     energy_linesearch: bool = True) -> dict:
     # The energy line search (linesearch.py) chooses the step length and `basic` takes it;
     # without it, backtracking on the residual norm (bt), which stalls in the onset cascade
-    # at h_fine <= l/3 (docs/solvers.md, "Known hard spot").
+    # at h_fine <= l/3 (docs/solvers.md, "The onset cascade").
     # snes_max_it 300, not 50: in the failure cascade of the onset step on the paper mesh
     # (h = l/2) Newton converges, but slowly (measured: with 50 every crossing of the onset
     # failed and the run ended at min_step; with 300 the run finishes in 151 s, 1016
