@@ -222,3 +222,25 @@ def test_displacement_solve_same_with_energy_and_backtracking_line_search():
     w = results[True].copy()
     w.axpy(-1.0, results[False])
     assert w.norm() <= 1e-7 * results[False].norm()
+
+
+@pytest.mark.mpi
+def test_probe_refuses_on_every_rank_when_one_rank_differs():
+    comm = PETSc.COMM_WORLD
+    x = PETSc.Vec().createMPI(4 * comm.getSize() + 1, comm=comm)
+    x.setArray(np.arange(x.getLocalSize(), dtype=float))
+    f = x.duplicate()
+    probe = ResidualProbe(lambda xv, fv: xv.copy(fv), f)
+    probe.probe(x)
+    # only the last rank's part differs; every rank makes the same PETSc calls (a Vec
+    # touched on one rank only left PETSc 3.18's garbage lists unequal, and PetscFinalize
+    # then waited forever in PetscGarbageCleanup)
+    vals = np.arange(x.getLocalSize(), dtype=float)
+    vals[0] += float(comm.getRank() == comm.getSize() - 1)
+    y = x.duplicate()
+    y.setArray(vals)
+    out = x.duplicate()
+    assert not probe.take(y, out)  # on every rank: the residual is assembled collectively
+    probe.probe(x)
+    assert probe.take(x.copy(), out)
+    np.testing.assert_array_equal(out.getArray(), x.getArray())
