@@ -80,13 +80,19 @@ class LinearDamageSolver:
 
 
 class BoundedDamageSolver:
-    """min E(d) subject to lb <= d <= 1 with TAO (default BNLS: Newton with the exact
-    Hessian, the energy being quadratic in d for fixed strains)."""
+    """min E(d) subject to lb <= d <= 1 with TAO (default TRON: a trust-region Newton
+    method on the free variables with projected-gradient steps between, Lin & Moré; the
+    energy is quadratic in d for fixed strains)."""
 
     def __init__(self, comm, problem, H: PETSc.Mat, prefix: str = "d_"):
         # The gradient scales with element areas: an absolute gatol alone would make the
         # accuracy mesh-dependent, so the relative test (gttol) does the work.
-        set_defaults(prefix, {"tao_type": "bnls", "tao_gatol": 1e-14, "tao_grtol": 0.0,
+        # TRON, not BNLS: on the AT1 scene at the paper's resolution BNLS stalled at a
+        # projected gradient of 1.15e-12 (from 2.4e-5, gttol 1e-8 needs 2.4e-13) for 200
+        # and for 1000 iterations at the kink load, and the run took 6 step retries (322 s);
+        # TRON passed the same step at once (2026-12-15, docs/solvers.md). The bnk options
+        # stay for -d_tao_type bnls.
+        set_defaults(prefix, {"tao_type": "tron", "tao_gatol": 1e-14, "tao_grtol": 0.0,
                               "tao_gttol": 1e-8, "tao_max_it": 200, "tao_bnk_ksp_type": "cg",
                               "tao_bnk_pc_type": "hypre", "tao_bnk_ksp_rtol": 1e-10})
         self.problem = problem
