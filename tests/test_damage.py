@@ -516,6 +516,7 @@ def test_fully_formed_crack_across_the_strip_dissipates_gc_per_length(model):
     depending on x only are P1 functions of this mesh, so the 2D minimum can only be
     lower). At h = l/2 the bracket is [1, 1.0104] Gc H for AT2 and [1, 1 + c] for AT1."""
     P, D, _ = bar_problem(model, "bounds", "spectral")
+    assert D.solver.tao.getType() == "tron"  # the default bounded solver (BNLS stalled)
     lm = D.lm
     xv = lm.coords[:, 0]
     line = D.D.vertex_mask & (np.abs(xv - 0.5) < 1e-12)
