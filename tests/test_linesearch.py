@@ -244,3 +244,22 @@ def test_probe_refuses_on_every_rank_when_one_rank_differs():
     probe.probe(x)
     assert probe.take(x.copy(), out)
     np.testing.assert_array_equal(out.getArray(), x.getArray())
+
+
+def test_own_options_are_read_with_petsc_spellings_and_refused_otherwise():
+    from pfpetsc.solvers.petsc_opts import OptionError, get_bool, get_int
+    opts = PETSc.Options()
+    assert get_bool("own_", "energy_linesearch", True) is True  # absent: the default
+    for raw, want in (("no", False), ("0", False), ("off", False), ("TRUE", True), ("", True)):
+        opts["own_energy_linesearch"] = raw
+        assert get_bool("own_", "energy_linesearch", not want) is want, raw
+    opts["own_energy_linesearch"] = "maybe"
+    with pytest.raises(OptionError, match="-own_energy_linesearch 'maybe'"):
+        get_bool("own_", "energy_linesearch", True)
+    opts["own_pc_rebuild_its"] = "4"
+    assert get_int("own_", "pc_rebuild_its", 8) == 4
+    opts["own_pc_rebuild_its"] = "4.5"
+    with pytest.raises(OptionError, match="integer"):
+        get_int("own_", "pc_rebuild_its", 8)
+    opts.delValue("own_energy_linesearch")
+    opts.delValue("own_pc_rebuild_its")

@@ -228,6 +228,12 @@ def _init_petsc(scene, petsc: Sequence[str]) -> None:
     petsc4py.init([sys.argv[0]] + args)
 
 
+def _own_option_problems(scene, petsc: Sequence[str]) -> list:
+    """pfpetsc's own PETSc-style options (PETSc does not know them) checked up front."""
+    from pfpetsc.solvers.own_options import check
+    return check((scene.petsc_args() if scene is not None else []) + list(petsc))
+
+
 def _numerics(call):
     """Run a numerical entry point; its input errors become exit status 2."""
     from pfpetsc.scene import SceneError
@@ -238,7 +244,8 @@ def _numerics(call):
             from pfpetsc.mesh.meshdata import MeshError
         except ImportError:                 # pragma: no cover
             MeshError = SceneError
-        if isinstance(exc, (SceneError, MeshError)):
+        from pfpetsc.solvers.own_options import OptionError
+        if isinstance(exc, (SceneError, MeshError, OptionError)):
             raise InputError(str(exc).splitlines() or [type(exc).__name__]) from None
         raise
     return 0 if rc is None else int(rc)
@@ -257,7 +264,7 @@ def _cmd_run(args, petsc) -> int:
         # Continue with the run's own scene, not the default one.
         scene_arg = str(out / SAVED_SCENE)
     scene, more = _load(scene_arg, args.set)
-    problems = more + problems
+    problems = more + problems + _own_option_problems(scene, petsc)
     if problems:
         raise InputError(problems)
     verbosity = 0 if args.quiet else (2 if args.verbose else 1)

@@ -4,7 +4,7 @@ from __future__ import annotations
 from petsc4py import PETSc
 
 from .linesearch import EnergyLineSearch, ResidualProbe
-from .petsc_opts import SolverError, reason_name, set_defaults
+from .petsc_opts import SolverError, get_bool, reason_name, set_defaults
 from .reuse import REBUILD_ITS, PreconditionerReuse
 
 # CG on a reused Cholesky factor below this many global dofs, CG + GAMG with the rigid-body
@@ -84,7 +84,7 @@ class NewtonSolver:
         self.A = A
         self.f = A.createVecLeft()
         self._x0 = A.createVecLeft()
-        energy = PETSc.Options(prefix).getBool("energy_linesearch", True)
+        energy = get_bool(prefix, "energy_linesearch", True)
         set_defaults(prefix, default_options(A.getSize()[0], atol, A.getComm().getSize(), energy))
         self.probe = ResidualProbe(problem.residual, self.f)
         self.linesearch = EnergyLineSearch(self.f, self.probe) if energy else None

@@ -3,6 +3,8 @@ from __future__ import annotations
 
 from petsc4py import PETSc
 
+from . import own_options
+
 
 class SolverError(RuntimeError):
     """A sub-solver did not converge; the stepping layer cuts the step and retries."""
@@ -11,6 +13,30 @@ class SolverError(RuntimeError):
         self.what = what
         self.reason = reason
         super().__init__(f"{what} did not converge (reason {reason}){': ' + detail if detail else ''}")
+
+
+OptionError = own_options.OptionError
+
+
+def _own(prefix: str, name: str, kind: str, default):
+    opts = PETSc.Options(prefix)
+    if not opts.hasName(name):
+        return default
+    raw = opts.getString(name, "")
+    try:
+        return own_options.parse(kind, raw)
+    except ValueError as e:
+        raise OptionError(f"-{prefix}{name} {raw!r}: {e}") from None
+
+
+def get_bool(prefix: str, name: str, default: bool) -> bool:
+    """-<prefix><name> as a bool (PETSc's spellings; given without a value: true)."""
+    return _own(prefix, name, "bool", default)
+
+
+def get_int(prefix: str, name: str, default: int) -> int:
+    """-<prefix><name> as an integer."""
+    return _own(prefix, name, "int", default)
 
 
 # the options this module wrote, with the value as stored: a later solver of another size

@@ -12,13 +12,15 @@ from __future__ import annotations
 
 from petsc4py import PETSc
 
+from .petsc_opts import get_int
+
 REBUILD_ITS = 8
 
 
 class PreconditionerReuse:
     def __init__(self, A: PETSc.Mat, prefix: str, near_null=None):
         opts = PETSc.Options(prefix)
-        self.rebuild_its = opts.getInt("pc_rebuild_its", REBUILD_ITS)
+        self.rebuild_its = get_int(prefix, "pc_rebuild_its", REBUILD_ITS)
         # an old preconditioner needs a Krylov method to make up for it
         self.enabled = opts.getString("ksp_type", "preonly") != "preonly" and self.rebuild_its >= 0
         self.P = A.duplicate(copy=True) if self.enabled else A

@@ -1,0 +1,53 @@
+"""pfpetsc's own PETSc-style options: read by pfpetsc, not by PETSc, so PETSc cannot check them.
+
+No PETSc import here: the command line checks these options before PETSc starts and before
+anything is written (`check`), and the solvers read them with the same parsing
+(`petsc_opts.get_bool` / `get_int`).
+"""
+from __future__ import annotations
+
+import re
+
+class OptionError(ValueError):
+    """One of these options has a value of the wrong kind."""
+
+
+# option name after the solver prefix -> kind
+OWN = {"energy_linesearch": "bool", "pc_rebuild_its": "int"}
+PREFIXES = ("u_", "d_")
+
+_TRUE = {"", "1", "true", "yes", "on"}
+_FALSE = {"0", "false", "no", "off"}
+_OPTION = re.compile(r"^-[A-Za-z_]")
+
+
+def parse(kind: str, raw: str | None):
+    """The value of an option of `kind` given as `raw` (None: given without a value);
+    ValueError with what is allowed otherwise."""
+    val = "" if raw is None else str(raw).strip()
+    if kind == "bool":
+        if val.lower() in _TRUE | _FALSE:
+            return val.lower() in _TRUE
+        raise ValueError("expected true or false")
+    try:
+        return int(val)
+    except ValueError:
+        raise ValueError("expected an integer") from None
+
+
+def check(args: list) -> list:
+    """Problems with pfpetsc's own options among PETSc-style `args` (e.g. the command
+    line's and the scene's [solver.petsc] ones), one line each."""
+    own = {p + k: kind for p in PREFIXES for k, kind in OWN.items()}
+    problems = []
+    for i, tok in enumerate(args):
+        name = str(tok)[1:] if str(tok).startswith("-") else None
+        if name not in own:
+            continue
+        nxt = args[i + 1] if i + 1 < len(args) else None
+        raw = None if nxt is None or _OPTION.match(str(nxt)) else str(nxt)
+        try:
+            parse(own[name], raw)
+        except ValueError as e:
+            problems.append(f"-{name} {raw!r}: {e}")
+    return problems
