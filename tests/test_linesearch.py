@@ -201,7 +201,7 @@ def test_displacement_solve_same_with_energy_and_backtracking_line_search():
     from test_solver_reuse import _scene, _smooth_damage
 
     opts = PETSc.Options()
-    results, shortened = {}, 0
+    results, searches = {}, 0
     for energy in (False, True, False):
         opts["u_energy_linesearch"] = "true" if energy else "false"
         try:
@@ -217,8 +217,8 @@ def test_displacement_solve_same_with_energy_and_backtracking_line_search():
         assert P.solve() >= 1
         results[energy] = P.x.copy()
         if energy:
-            shortened = P.solver.linesearch.stats["searches"]
-    assert shortened > 0
+            searches = P.solver.linesearch.stats["searches"]
+    assert searches > 0  # the energy line search did run
     w = results[True].copy()
     w.axpy(-1.0, results[False])
     assert w.norm() <= 1e-7 * results[False].norm()
