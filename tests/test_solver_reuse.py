@@ -307,3 +307,24 @@ def test_kept_stress_and_tangent_follow_in_place_changes_of_u_and_d():
     P.u *= 1.1                                                 # u changed in place
     r2 = b.residual(P.u, P.d)
     assert not np.allclose(r2, r1) and np.array_equal(r2, fresh())
+
+
+def test_a_step_below_snes_stol_with_a_large_residual_is_a_failure():
+    """snes_stol so large that the first Newton step counts as 'too short': SNES says
+    CONVERGED_SNORM_RELATIVE after one iteration, the residual is still far from the
+    tolerances, and the solver must report that as a failure, not as a solution."""
+    from pfpetsc.solvers.petsc_opts import SolverError
+    opts = PETSc.Options()
+    opts["u_snes_stol"] = 1e3
+    try:
+        sc = _scene()
+        lm = build_mesh(sc, PETSc.COMM_SELF)
+        P = DisplacementProblem(lm, sc, PETSc.COMM_SELF)
+    finally:
+        opts.delValue("u_snes_stol")
+    _smooth_damage(P, lm, 0.999)
+    P.set_load(2e-3)
+    P.x.zeroEntries()   # far from the solution: one Newton step does not reach atol
+    with pytest.raises(SolverError, match="STALLED"):
+        P.solver.solve(P.x)
+    assert P.solver.snes.getConvergedReason() == PETSc.SNES.ConvergedReason.CONVERGED_SNORM_RELATIVE

@@ -66,6 +66,11 @@ def default_options(nglobal: int, atol: float, nranks: int = 1,
     return opts
 
 
+# SNES stopped on snes_stol (a step too short to change x) with the residual still above
+# snes_atol and snes_rtol: a stagnation, not a solution, so it is reported as a failure
+STALLED = -1000
+
+
 class NewtonSolver:
     """Owns one SNES, its Jacobian and residual vectors; built once, reused every solve.
 
@@ -96,6 +101,7 @@ class NewtonSolver:
         if self.linesearch is not None:
             snes.setLineSearchPreCheck(self.linesearch)
         snes.setFromOptions()
+        snes.setConvergenceHistory(reset=True)  # its first entry: the initial residual norm
         self.snes = snes
         self.stats = {"solves": 0, "newton": 0, "linear": 0, "retries": 0}
         self.last = {}
@@ -130,16 +136,28 @@ class NewtonSolver:
         self.last = {"reason": reason, "newton": its, "linear": lits}
         if reason <= 0:
             ksp_reason = self.snes.getKSP().getConvergedReason()
-            raise SolverError("displacement (SNES u_)", reason_name(PETSc.SNES.ConvergedReason, reason),
+            name = ("STALLED (a step below snes_stol with the residual norm "
+                    f"{self.snes.getFunctionNorm():.3e} above snes_atol and snes_rtol)"
+                    if reason == STALLED else reason_name(PETSc.SNES.ConvergedReason, reason))
+            raise SolverError("displacement (SNES u_)", name,
                               f"after {its} Newton iterations; last KSP reason "
                               f"{reason_name(PETSc.KSP.ConvergedReason, ksp_reason)}")
         return its
+
+    def _residual_converged(self) -> bool:
+        rtol, atol = self.snes.getTolerances()[:2]
+        hist = self.snes.getConvergenceHistory()[0]
+        f0 = float(hist[0]) if len(hist) else float("inf")
+        return self.snes.getFunctionNorm() <= max(atol, rtol * f0)
 
     def _solve(self, x):
         # the frozen state may have changed since the last probe
         self.probe.forget()
         self.snes.solve(None, x)
         reason = self.snes.getConvergedReason()
+        if reason == PETSc.SNES.ConvergedReason.CONVERGED_SNORM_RELATIVE and \
+                not self._residual_converged():
+            reason = STALLED
         its = self.snes.getIterationNumber()
         lits = self.snes.getLinearSolveIterations()
         self.stats["solves"] += 1
