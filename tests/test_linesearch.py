@@ -196,20 +196,12 @@ def test_later_defaults_replace_earlier_defaults_but_not_user_values():
 def test_displacement_solve_same_with_energy_and_backtracking_line_search():
     """Where bt converges, the energy line search gives the same u (1 and 2 ranks), on a
     nearly broken damage field; each choice also sets its own line-search default."""
-    from pfpetsc.mesh.build import build_mesh
-    from pfpetsc.problem.displacement import DisplacementProblem
-    from test_solver_reuse import _scene, _smooth_damage
+    from test_solver_reuse import _smooth_damage, problem_with_options
 
     opts = PETSc.Options()
     results, searches = {}, 0
     for energy in (False, True, False):
-        opts["u_energy_linesearch"] = "true" if energy else "false"
-        try:
-            sc = _scene()
-            lm = build_mesh(sc)
-            P = DisplacementProblem(lm, sc)
-        finally:
-            opts.delValue("u_energy_linesearch")
+        P, lm = problem_with_options({"u_energy_linesearch": "true" if energy else "false"})
         assert opts.getString("u_snes_linesearch_type") == ("basic" if energy else "bt")
         assert (P.solver.linesearch is not None) == energy
         _smooth_damage(P, lm, 0.999)

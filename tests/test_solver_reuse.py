@@ -14,6 +14,25 @@ def _scene():
     return DictScene(**{"mesh.h_fine": 0.002, "mesh.h_coarse": 0.01})
 
 
+def problem_with_options(options: dict, comm=None):
+    """(DisplacementProblem, mesh) built while the PETSc `options` are set (the solvers read
+    them when built); the options database is left as it was."""
+    db = PETSc.Options()
+    had = {k: db.getString(k) if db.hasName(k) else None for k in options}
+    for k, v in options.items():
+        db[k] = v
+    try:
+        sc = _scene()
+        lm = build_mesh(sc, comm) if comm is not None else build_mesh(sc)
+        P = DisplacementProblem(lm, sc, comm) if comm is not None else DisplacementProblem(lm, sc)
+    finally:
+        for k, v in had.items():
+            db.delValue(k)
+            if v is not None:
+                db[k] = v
+    return P, lm
+
+
 def _smooth_damage(P, lm, amp, kx=60.0, ky=50.0):
     """A damage field given per vertex (ghost copies agree): 0 <= d <= amp."""
     m = P.D.vertex_mask
@@ -180,17 +199,7 @@ def test_reused_factor_gives_the_plain_newton_solutions():
 def test_failure_on_a_stale_factor_is_retried_with_fresh_ones():
     """CG limited to 2 iterations: enough on a fresh factor, not on an old one after the
     damage changed a lot; the solve must still succeed (retried fresh) and agree."""
-    opts = PETSc.Options()
-    had = opts.getString("u_ksp_max_it", None)
-    opts["u_ksp_max_it"] = 2
-    try:
-        sc = _scene()
-        lm = build_mesh(sc)
-        P = DisplacementProblem(lm, sc)
-    finally:
-        opts.delValue("-u_ksp_max_it")
-        if had is not None:
-            opts["u_ksp_max_it"] = had
+    P, lm = problem_with_options({"u_ksp_max_it": 2})
     s = P.solver
     P.set_load(2e-4)
     s.solve(P.x)                              # fresh factor
@@ -314,14 +323,7 @@ def test_a_step_below_snes_stol_with_a_large_residual_is_a_failure():
     CONVERGED_SNORM_RELATIVE after one iteration, the residual is still far from the
     tolerances, and the solver must report that as a failure, not as a solution."""
     from pfpetsc.solvers.petsc_opts import SolverError
-    opts = PETSc.Options()
-    opts["u_snes_stol"] = 1e3
-    try:
-        sc = _scene()
-        lm = build_mesh(sc, PETSc.COMM_SELF)
-        P = DisplacementProblem(lm, sc, PETSc.COMM_SELF)
-    finally:
-        opts.delValue("u_snes_stol")
+    P, lm = problem_with_options({"u_snes_stol": 1e3}, PETSc.COMM_SELF)
     _smooth_damage(P, lm, 0.999)
     P.set_load(2e-3)
     P.x.zeroEntries()   # far from the solution: one Newton step does not reach atol
