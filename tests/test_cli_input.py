@@ -147,6 +147,12 @@ CASES = [
      ["interface.tough_side", '"left"']),
     ("tough-factor-below-one", RUN + ["--set", "interface.tough_factor=0.5"], None, None,
      ["interface.tough_factor"]),
+    ("tough-strength-below-one", RUN + ["--set", "interface.tough_strength_factor=0.9"], None,
+     None, ["interface.tough_strength_factor = 0.9", ">= 1"]),
+    ("weak-spot-factor-zero", RUN + ["--set", "interface.weak_spot_factor=0"], None, None,
+     ["interface.weak_spot_factor = 0"]),
+    ("offset-in-quarter-cell", RUN + ["--set", "geometry.offset_x=0.0005"], None, None,
+     ["geometry.offset_x = 0.0005", '"quarter"', "symmetry lines"]),
     # --- loading
     ("negative-max-strain", RUN + ["--set", "loading.max_strain=-0.01"], None, None,
      ["loading.max_strain = -0.01"]),

@@ -18,11 +18,13 @@ BUILTINS = ["single-fiber", "single-fiber-at1", "single-fiber-half", "two-fibers
 
 # The key names scripts rely on (the scene schema of the brief), per section.
 REQUIRED_KEYS = {
-    "geometry": {"kind", "radius", "cell", "symmetry", "distance", "angle", "radius2", "msh"},
+    "geometry": {"kind", "radius", "cell", "symmetry", "distance", "angle", "radius2",
+                 "offset_x", "msh"},
     "mesh": {"h_fine", "h_coarse", "h_interface", "fine_band", "fine_strip", "grading",
              "max_cells"},
     "interface": {"sigma_c", "G_Ic", "tau_c", "G_IIc", "gnc1_ratio", "gtc1_ratio", "breakable",
-                  "tough_side", "tough_factor"},
+                  "tough_side", "tough_factor", "tough_strength_factor", "weak_spot_deg",
+                  "weak_spot_factor"},
     "model": {"split", "damage", "irreversibility", "residual_stiffness"},
     "loading": {"max_strain", "biaxial_ratio", "initial_step", "min_step", "max_step",
                 "stop_drop", "onset_refine", "onset_tol"},
@@ -35,7 +37,7 @@ MATERIAL_KEYS = {"E", "nu", "Gc", "l", "fracture"}
 # The paper's values (Table 1) and the documented defaults.
 PAPER = {
     "geometry.kind": "single_fiber", "geometry.radius": 0.0125, "geometry.cell": 0.2,
-    "geometry.symmetry": "quarter",
+    "geometry.symmetry": "quarter", "geometry.offset_x": 0.0,
     "mesh.h_fine": 0.00045, "mesh.h_coarse": 0.005, "mesh.h_interface": 0.00045,
     "mesh.fine_band": 0.5, "mesh.fine_strip": 1.2, "mesh.grading": 0.025,
     "materials.matrix.E": 2800.0, "materials.matrix.nu": 0.33, "materials.matrix.Gc": 0.016,
@@ -45,6 +47,8 @@ PAPER = {
     "interface.sigma_c": 75.0, "interface.G_Ic": 0.002, "interface.tau_c": 90.0,
     "interface.G_IIc": 0.008, "interface.gnc1_ratio": 1.0, "interface.gtc1_ratio": 1.0,
     "interface.breakable": True, "interface.tough_side": "none", "interface.tough_factor": 1.0,
+    "interface.tough_strength_factor": 1.0, "interface.weak_spot_deg": 0.0,
+    "interface.weak_spot_factor": 1.0,
     "model.split": "spectral", "model.damage": "AT2", "model.irreversibility": "history",
     "model.residual_stiffness": 1e-6,
     "loading.max_strain": 0.03, "loading.biaxial_ratio": 0.0, "loading.initial_step": 2e-4,

@@ -80,17 +80,24 @@ def check_positive(**values) -> None:
             raise MeshError(f"{k} must be a positive number, got {v!r}")
 
 
-def single_fiber(radius: float, cell: float, symmetry: str) -> Geometry:
-    """One fiber of `radius` at the centre of a square cell of side `cell` centred at the
-    origin; the modelled part is the quarter [0, cell/2]^2, the upper half or all of it."""
+def single_fiber(radius: float, cell: float, symmetry: str, offset_x: float = 0.0) -> Geometry:
+    """One fiber of `radius` in a square cell of side `cell` centred at the origin, its centre
+    at (`offset_x`, 0) (on the x axis, the load axis); the modelled part is the quarter
+    [0, cell/2]^2, the upper half or all of it. A quarter cell needs the centre on its
+    symmetry lines (offset_x = 0)."""
     check_positive(radius=radius, cell=cell)
     if symmetry not in ("quarter", "half", "full"):
         raise MeshError(f"symmetry must be one of ['full', 'half', 'quarter'], got {symmetry!r}")
-    if not radius < 0.5 * cell:
-        raise MeshError(f"fiber radius {radius} does not fit strictly inside the cell "
-                        f"(needs radius < cell/2 = {0.5 * cell})")
+    if not (isinstance(offset_x, (int, float)) and math.isfinite(offset_x)):
+        raise MeshError(f"offset_x must be a finite number, got {offset_x!r}")
+    if offset_x != 0.0 and symmetry == "quarter":
+        raise MeshError(f"offset_x = {offset_x}: a quarter cell needs the fiber centre on its "
+                        f"symmetry lines (offset_x = 0); use symmetry \"half\" or \"full\"")
+    if not abs(offset_x) + radius < 0.5 * cell:
+        raise MeshError(f"fiber radius {radius} at offset_x = {offset_x} does not fit strictly "
+                        f"inside the cell (needs |offset_x| + radius < cell/2 = {0.5 * cell})")
     return Geometry(Cell(*_domain(symmetry, cell), symmetry),
-                    (Fiber(0.0, 0.0, float(radius), "fiber", "interface"),))
+                    (Fiber(float(offset_x), 0.0, float(radius), "fiber", "interface"),))
 
 
 def two_fibers(radius: float, cell: float, distance: float, angle_deg: float,
@@ -116,7 +123,7 @@ def two_fibers(radius: float, cell: float, distance: float, angle_deg: float,
 
 
 def single_fiber_from(gp) -> Geometry:
-    return single_fiber(gp.radius, gp.cell, gp.symmetry)
+    return single_fiber(gp.radius, gp.cell, gp.symmetry, gp.offset_x)
 
 
 def two_fibers_from(gp) -> Geometry:

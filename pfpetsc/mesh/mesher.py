@@ -57,12 +57,12 @@ _MESH_OPTIONS = {
 def single_fiber(radius: float, cell: float, symmetry: str, h_fine: float, h_coarse: float,
                  fine_band: float = 0.5, fine_strip: float = 1.2,
                  grading: Optional[float] = None, msh_path=None,
-                 h_interface: Optional[float] = None) -> MeshData:
-    """The mesh of `cell.single_fiber(radius, cell, symmetry)`: a square cell of side
-    ``cell`` centred at the origin with one fiber of ``radius`` at the origin; symmetry
-    "quarter" -> [0, cell/2]^2, "half" -> the upper half, "full" -> all of it."""
-    return mesh_geometry(cell_geometry.single_fiber(radius, cell, symmetry), h_fine, h_coarse,
-                         fine_band, fine_strip, grading, msh_path, h_interface)
+                 h_interface: Optional[float] = None, offset_x: float = 0.0) -> MeshData:
+    """The mesh of `cell.single_fiber(radius, cell, symmetry, offset_x)`: a square cell of
+    side ``cell`` centred at the origin with one fiber of ``radius`` at (offset_x, 0);
+    symmetry "quarter" -> [0, cell/2]^2, "half" -> the upper half, "full" -> all of it."""
+    return mesh_geometry(cell_geometry.single_fiber(radius, cell, symmetry, offset_x), h_fine,
+                         h_coarse, fine_band, fine_strip, grading, msh_path, h_interface)
 
 
 def two_fibers(radius: float, cell: float, distance: float, angle_deg: float,

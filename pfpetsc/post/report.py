@@ -111,13 +111,21 @@ def _debonds(summary) -> int | None:
     if geo.get("kind", "single_fiber") not in ("single_fiber", None):
         return None
     sym = geo.get("symmetry")
-    itf = sc.get("interface") or {}
-    tough = itf.get("tough_side", "none") != "none" and itf.get("tough_factor", 1.0) > 1.0
-    if sym == "quarter" or (sym in ("half", "full") and not tough):
+    if sym == "quarter":
         return 2
-    if sym in ("half", "full") and tough:
-        return 1
+    if sym in ("half", "full"):
+        return 1 if _perturbed(sc) else 2
     return None
+
+
+def _perturbed(sc: dict) -> bool:
+    """Whether a single-fiber scene breaks the left-right symmetry (the paper's one-debond
+    case): a tough side, a weak spot, or the fiber off centre."""
+    itf, geo = sc.get("interface") or {}, sc.get("geometry") or {}
+    tough = itf.get("tough_side", "none") != "none" and (
+        itf.get("tough_factor", 1.0) > 1.0 or itf.get("tough_strength_factor", 1.0) > 1.0)
+    weak = itf.get("weak_spot_deg", 0.0) > 0.0 and itf.get("weak_spot_factor", 1.0) < 1.0
+    return tough or weak or geo.get("offset_x", 0.0) != 0.0
 
 
 def report_text(summary: dict) -> str:

@@ -33,23 +33,38 @@ def material_arrays(lm, materials):
 
 
 def interface_law(lm, ip, points: np.ndarray) -> InterfaceLaw:
-    """Per-point interface parameters (`ip`: InterfaceParams); the tough side multiplies the
-    toughnesses of that half of each fiber's interface (the paper's one-debond perturbation)."""
+    """Per-point interface parameters (`ip`: InterfaceParams), about each point's fiber
+    centre: the tough side (that half of each fiber's interface) has its toughnesses
+    multiplied by tough_factor and its strengths by tough_strength_factor (the paper's
+    one-debond perturbation); the weak spot (the arc |polar angle| <= weak_spot_deg about
+    each fiber's right pole) has its strengths multiplied by weak_spot_factor."""
     n = len(points)
-    factor = np.ones(n)
-    if ip.tough_side != "none" and len(lm.fibers):
+    tough, strength = np.ones(n), np.ones(n)
+    if len(lm.fibers):
         fib = np.repeat(np.clip(lm.coh_fiber, 0, len(lm.fibers) - 1), 2)
         c = np.array([f[:2] for f in lm.fibers])[fib]
-        rel = points - c
-        sel = {"left": rel[:, 0] < 0, "right": rel[:, 0] > 0,
-               "bottom": rel[:, 1] < 0, "top": rel[:, 1] > 0}[ip.tough_side]
-        factor[sel] = ip.tough_factor
-    GI = ip.G_Ic * factor
-    GII = ip.G_IIc * factor
-    law0 = InterfaceLaw(ip.sigma_c, GI, ip.tau_c, GII)
-    return InterfaceLaw(ip.sigma_c, GI, ip.tau_c, GII,
+        rel = np.asarray(points, dtype=float).reshape(n, 2) - c
+        if ip.tough_side != "none":
+            sel = {"left": rel[:, 0] < 0, "right": rel[:, 0] > 0,
+                   "bottom": rel[:, 1] < 0, "top": rel[:, 1] > 0}[ip.tough_side]
+            tough[sel] = ip.tough_factor
+            strength[sel] = ip.tough_strength_factor
+        if ip.weak_spot_deg > 0:
+            polar = np.degrees(np.abs(np.arctan2(rel[:, 1], rel[:, 0])))
+            # a point meant to lie on the arc's end is not lost to round-off
+            strength[polar <= ip.weak_spot_deg * (1 + 1e-12) + 1e-9] *= ip.weak_spot_factor
+    GI, GII = ip.G_Ic * tough, ip.G_IIc * tough
+    sig, tau = _scaled(ip.sigma_c, strength), _scaled(ip.tau_c, strength)
+    law0 = InterfaceLaw(sig, GI, tau, GII)
+    return InterfaceLaw(sig, GI, tau, GII,
                         gnc1=np.asarray(law0.gnc0) * ip.gnc1_ratio * np.ones(n),
                         gtc1=np.asarray(law0.gtc0) * ip.gtc1_ratio * np.ones(n))
+
+
+def _scaled(value: float, factor: np.ndarray):
+    """value * factor per point, or the scalar value itself where every factor is 1 (the
+    scenes without a strength perturbation keep exactly their scalar strengths)."""
+    return value if np.all(factor == 1.0) else value * factor
 
 
 class DisplacementProblem:

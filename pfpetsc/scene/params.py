@@ -27,6 +27,7 @@ class GeometryParams:
     distance: float
     angle: float
     radius2: float
+    offset_x: float
     msh: str
 
 
@@ -62,6 +63,9 @@ class InterfaceParams:
     breakable: bool
     tough_side: str
     tough_factor: float
+    tough_strength_factor: float
+    weak_spot_deg: float
+    weak_spot_factor: float
 
 
 @dataclass(frozen=True)

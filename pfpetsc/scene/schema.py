@@ -110,6 +110,9 @@ SECTIONS: Dict[str, Dict[str, Key]] = {
             "axis x.", "degrees", check=lambda v: None, allowed="any finite number"),
         Key("radius2", "float", DERIVED, "two_fibers: radius of the secondary fiber "
             "(default: radius).", "mm", check=POSITIVE, allowed="> 0"),
+        Key("offset_x", "float", 0.0, "single_fiber: shift of the fiber's centre along x "
+            "(the load axis) from the cell centre; symmetry \"half\" or \"full\" only.", "mm",
+            check=lambda v: None, allowed="|offset_x| + radius < cell/2; 0 with \"quarter\""),
         Key("msh", "str", "", 'kind = "msh": path of a gmsh .msh file.  Relative paths '
             "resolve against the scene file's folder (for --set: against the current "
             'directory); stored absolute.  "" = none.', allowed="an existing file"),
@@ -154,6 +157,16 @@ SECTIONS: Dict[str, Dict[str, Key]] = {
             "(the paper's one-debond case).", choices=TOUGH_SIDES),
         Key("tough_factor", "float", 1.0, "Toughness multiplier of the tough side.", "-",
             check=_ge(1.0), allowed=">= 1"),
+        Key("tough_strength_factor", "float", 1.0, "Strength multiplier (sigma_c and tau_c) "
+            "of the tough side (1 = the tough side is only more compliant).", "-",
+            check=_ge(1.0), allowed=">= 1"),
+        Key("weak_spot_deg", "float", 0.0, "Semi-angle of a weaker arc of each fiber's "
+            "interface centred at its right pole (polar angle 0, on the load axis); 0 = "
+            "none.", "degrees", check=_half_open(0.0, 180.0, "weak_spot_deg"),
+            allowed="0 <= weak_spot_deg < 180"),
+        Key("weak_spot_factor", "float", 1.0, "Strength multiplier (sigma_c and tau_c; the "
+            "toughnesses stay) of the weak arc.", "-",
+            check=_open_closed(0.0, 1.0, "weak_spot_factor"), allowed="0 < weak_spot_factor <= 1"),
     ),
     "model": _section(
         Key("split", "enum", "spectral", "Tension/compression split of the bulk elastic "
@@ -244,6 +257,7 @@ KIND_ONLY_KEYS = {
     "angle": ("two_fibers",),
     "radius2": ("two_fibers",),
     "msh": ("msh",),
+    "offset_x": ("single_fiber",),
 }
 
 SECTION_DOCS = {

@@ -12,6 +12,7 @@ from typing import Any, Dict, List, Optional, Set, Tuple
 
 from . import schema as S
 from .text import SECTION_ORDER, close, fmt, unknown_key, unit
+from .validate_interface import check_interface
 
 # --------------------------------------------------------------------------
 # Value checks
@@ -235,16 +236,12 @@ def _cross_check(data, bad: Set[str], given: Set[str], problems: List[str],
     _check_interface_elements(data["geometry"], data["mesh"], kind, ok, problems, warnings)
     _check_model(data["model"], ok, problems)
     _check_loading(data["loading"], ok, problems, warnings)
-    _check_interface(data, kind, ok, warnings)
+    check_interface(data, kind, ok, warnings)
 
 
 def _check_geometry(g, mesh, kind, ok, given, problems, warnings) -> None:
-    if kind == "single_fiber" and ok("geometry.radius", "geometry.cell"):
-        r, half = g["radius"], 0.5 * g["cell"]
-        if not r * (1 + CLEARANCE) < half * (1 - CLEARANCE_TOL):
-            problems.append(f"geometry.radius = {fmt(r)}: the fiber must stay at least "
-                            f"{CLEARANCE} * radius inside the cell (a matrix ligament the mesh "
-                            f"can hold): radius < {half / (1 + CLEARANCE):g}")
+    if kind == "single_fiber":
+        _check_single_fiber(g, ok, problems)
     if kind in ("two_fibers", "msh") and ok("geometry.symmetry") and g["symmetry"] != "full":
         problems.append(f"geometry.symmetry = {fmt(g['symmetry'])}: kind = \"{kind}\" needs "
                         f"symmetry = \"full\"")
@@ -265,6 +262,26 @@ def _check_geometry(g, mesh, kind, ok, given, problems, warnings) -> None:
             default = g["radius"] if k == "radius2" else S.SECTIONS["geometry"][k].default
             if f"geometry.{k}" in given and kind not in kinds and g[k] != default:
                 warnings.append(f"geometry.{k} is ignored for kind = \"{kind}\"")
+
+
+def _check_single_fiber(g, ok, problems) -> None:
+    """The fiber (centre (offset_x, 0)) inside the cell with a ligament the mesh can hold;
+    a quarter cell's fiber centre on its symmetry lines."""
+    dx = g["offset_x"] if ok("geometry.offset_x") else 0.0
+    if dx != 0.0 and ok("geometry.symmetry") and g["symmetry"] == "quarter":
+        problems.append(f"geometry.offset_x = {fmt(dx)}: symmetry = \"quarter\" needs the "
+                        f"fiber centre on its symmetry lines (offset_x = 0); use symmetry = "
+                        f"\"half\" or \"full\"")
+        dx = 0.0
+    if ok("geometry.radius", "geometry.cell"):
+        r, half = g["radius"], 0.5 * g["cell"]
+        if not abs(dx) + r * (1 + CLEARANCE) < half * (1 - CLEARANCE_TOL):
+            need = f"|offset_x| + {1 + CLEARANCE:g} * radius < {half:g}" if dx else \
+                f"radius < {half / (1 + CLEARANCE):g}"
+            at = f" (offset_x = {fmt(dx)})" if dx else ""
+            problems.append(f"geometry.radius = {fmt(r)}{at}: the fiber must stay at least "
+                            f"{CLEARANCE} * radius inside the cell (a matrix ligament the mesh "
+                            f"can hold): {need}")
 
 
 def _check_msh_groups(data, problems, warnings) -> None:
@@ -313,7 +330,8 @@ def _check_mesh(data, kind, ok, problems, warnings) -> None:
     if kind in ("single_fiber", "two_fibers") and not problems and \
             ok("mesh.h_fine", "mesh.h_coarse", "mesh.h_interface", "mesh.max_cells",
                "mesh.grading", "mesh.fine_band", "mesh.fine_strip", "geometry.radius",
-               "geometry.cell", "geometry.radius2", "geometry.distance", "geometry.angle"):
+               "geometry.cell", "geometry.radius2", "geometry.distance", "geometry.angle",
+               "geometry.offset_x"):
         _check_mesh_size(data, kind, problems, warnings)
     # The phase field needs a few elements across l where cracks run; a
     # user mesh (kind = "msh") has its own sizes, the mesh layer checks those.
@@ -336,7 +354,7 @@ def _check_mesh_size(data, kind, problems, warnings) -> None:
     g, mesh = data["geometry"], data["mesh"]
     h = 0.5 * g["cell"]
     r = g["radius"]
-    fibers = [(0.0, 0.0, r)]
+    fibers = [(g["offset_x"] if kind == "single_fiber" else 0.0, 0.0, r)]
     if kind == "two_fibers":
         a = math.radians(g["angle"])
         fibers.append((g["distance"] * math.cos(a), g["distance"] * math.sin(a), g["radius2"]))
@@ -379,34 +397,6 @@ def _check_loading(load, ok, problems, warnings) -> None:
     n = load["biaxial_ratio"]
     if ok("loading.biaxial_ratio") and abs(n) > 1.0:
         warnings.append(f"loading.biaxial_ratio = {n:g} is outside the usual range [-1, 1]")
-
-
-def _check_interface(data, kind, ok, warnings) -> None:
-    g, itf = data["geometry"], data["interface"]
-    side, factor = itf["tough_side"], itf["tough_factor"]
-    if ok("interface.tough_side", "interface.tough_factor"):
-        if side != "none" and factor == 1.0:
-            warnings.append(f"interface.tough_side = \"{side}\" has no effect with "
-                            f"interface.tough_factor = 1")
-        elif side == "none" and factor != 1.0:
-            warnings.append(f"interface.tough_factor = {factor:g} has no effect with "
-                            f"interface.tough_side = \"none\"")
-        elif side != "none" and kind == "single_fiber" and ok("geometry.symmetry"):
-            # Parts of the fiber (centre at the origin) each symmetry keeps.
-            present = {"quarter": {"right", "top"}, "half": {"left", "right", "top"},
-                       "full": {"left", "right", "top", "bottom"}}[g["symmetry"]]
-            opposite = {"left": "right", "right": "left", "top": "bottom", "bottom": "top"}
-            if side not in present:
-                warnings.append(f"interface.tough_side = \"{side}\" has no effect with "
-                                f"geometry.symmetry = \"{g['symmetry']}\" (that half of the "
-                                f"fiber is not modelled)")
-            elif opposite[side] not in present:
-                warnings.append(f"interface.tough_side = \"{side}\" covers the whole modelled "
-                                f"interface with geometry.symmetry = \"{g['symmetry']}\"")
-    if ok("interface.breakable") and not itf["breakable"] and \
-            not any(m["fracture"] for m in data["materials"].values()):
-        warnings.append("nothing can fail: no material has fracture = true and "
-                        "interface.breakable = false")
 
 
 # Clearances of generated cells. A fiber's surface must stay at least CLEARANCE of the
