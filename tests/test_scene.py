@@ -117,8 +117,9 @@ def test_builtin_single_fiber_equals_schema_defaults(tmp_path):
 def test_half_and_two_fiber_builtins():
     h = load_scene("single-fiber-half")
     assert h.get("geometry.symmetry") == "half"
-    assert h.get("interface.tough_side") == "left"
-    assert h.get("interface.tough_factor") == 2.0
+    assert h.get("interface.weak_spot_deg") == 3.0
+    assert h.get("interface.weak_spot_factor") == 0.99
+    assert h.get("interface.tough_side") == "none"
     assert "debond" in h.description.lower()
     t = load_scene("two-fibers")
     assert t.get("geometry.kind") == "two_fibers" and t.get("geometry.symmetry") == "full"
