@@ -42,7 +42,7 @@ def test_defaults_keep_the_scalar_strengths():
     assert law.sigma_c == ip.sigma_c and law.tau_c == ip.tau_c
     assert isinstance(law.sigma_c, float) and isinstance(law.tau_c, float)
     assert np.all(law.G_Ic == ip.G_Ic) and np.all(law.G_IIc == ip.G_IIc)
-    # the tough side alone (the built-in single-fiber-half) keeps them scalar too
+    # the tough side alone (toughness only) keeps them scalar too
     ip, law = law_of(["interface.tough_side=left", "interface.tough_factor=2"],
                      angles_deg=ANGLES)
     assert isinstance(law.sigma_c, float) and law.sigma_c == 75.0
