@@ -111,11 +111,12 @@ def size_effect(out: Path, plan, rows) -> list:
 def biaxial(out: Path, plan, rows) -> list:
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6.0, 5.4), dpi=120)
-    for (sx, sy, mark, lab) in (("onset_stress", "onset_stress_y", "o", "debond onset"),
-                                ("kink_stress", "kink_stress_y", "s", "kink")):
+    # the onset larger than the kink: where both happen in one step both stay visible
+    for (sx, sy, mark, ms, lab) in (("onset_stress", "onset_stress_y", "o", 10, "debond onset"),
+                                    ("kink_stress", "kink_stress_y", "s", 5, "kink")):
         p = [(r[sx], r[sy]) for r in rows if r.get(sx) is not None and r.get(sy) is not None]
         if p:
-            ax.plot(*zip(*p), mark, ms=7, mfc="w", label=f"{lab} (PF-CZM)")
+            ax.plot(*zip(*p), mark, ms=ms, mfc="none", label=f"{lab} (PF-CZM)")
     scene = _scene(out, rows[0]["id"]) if rows else {}
     ratios = [r["onset_stress_y"] / r["onset_stress"] for r in rows
               if r.get("onset_stress") and r.get("onset_stress_y") is not None]
