@@ -171,14 +171,18 @@ class Fuzzer:
             self.base_run = os.path.join(d, "r")
         return self.base_run
 
+    def damage(self, path, how):
+        """Rewrite the file at `path` with its bytes mutated by `how`."""
+        with open(path, "rb") as f:
+            data = f.read()
+        with open(path, "wb") as f:
+            f.write(mutate_bytes(self.rng, data, how))
+
     def make_checkpoint(self, d):
         out = os.path.join(d, "out")
         shutil.copytree(self.base(), out)
-        path = os.path.join(out, "checkpoint", "state.h5")
         how = self.rng.choice(("flip", "truncate"))
-        data = open(path, "rb").read()
-        with open(path, "wb") as f:
-            f.write(mutate_bytes(self.rng, data, how))
+        self.damage(os.path.join(out, "checkpoint", "state.h5"), how)
         return ["run", "--out", "out", "--restart", "--set", "loading.max_strain=0.003"], \
             out, f"state.h5 {how}"
 
@@ -189,10 +193,7 @@ class Fuzzer:
         shutil.copytree(self.base(), out)
         name = self.rng.choice(("history.csv", "interface.csv", "fields.h5"))
         how = self.rng.choice(MUTATIONS)
-        path = os.path.join(out, name)
-        data = open(path, "rb").read()
-        with open(path, "wb") as f:
-            f.write(mutate_bytes(self.rng, data, how))
+        self.damage(os.path.join(out, name), how)
         return ["run", "--out", "out", "--restart", "--set", "loading.max_strain=0.003"], \
             None, f"{name} {how}"
 

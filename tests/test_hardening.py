@@ -10,20 +10,7 @@ import time
 import numpy as np
 import pytest
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-COARSE = ["--set", "mesh.h_fine=0.004", "--set", "mesh.h_coarse=0.02"]
-
-
-def env():
-    from pfpetsc.studies.runner import env as child_env
-    e = child_env()
-    e["PYTHONPATH"] = ROOT + os.pathsep + e.get("PYTHONPATH", "")
-    return e
-
-
-def cli(args, cwd, timeout=300, **kw):
-    return subprocess.run([sys.executable, "-m", "pfpetsc.cli.main"] + list(args), cwd=cwd,
-                          env=env(), capture_output=True, text=True, timeout=timeout, **kw)
+from cli_helpers import COARSE, cli, env
 
 
 def error_lines(res):

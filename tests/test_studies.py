@@ -11,20 +11,7 @@ import time
 
 import pytest
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-COARSE = ["--set", "mesh.h_fine=0.004", "--set", "mesh.h_coarse=0.02"]
-
-
-def env():
-    from pfpetsc.studies.runner import env as child_env
-    e = child_env()
-    e["PYTHONPATH"] = ROOT + os.pathsep + e.get("PYTHONPATH", "")
-    return e
-
-
-def cli(args, cwd, timeout=600):
-    return subprocess.run([sys.executable, "-m", "pfpetsc.cli.main"] + args, cwd=cwd, env=env(),
-                          capture_output=True, text=True, timeout=timeout)
+from cli_helpers import COARSE, cli, env
 
 
 def test_builtin_studies_are_listed_and_valid():
@@ -63,7 +50,8 @@ def test_a_bad_study_file_gives_one_line_before_any_run(tmp_path, text, fragment
 
 
 def test_slurm_writes_a_valid_job_array(tmp_path):
-    res = cli(["study", "biaxial", "--out", "st", "--slurm", "--np", "4"] + COARSE, tmp_path)
+    res = cli(["study", "biaxial", "--out", "st", "--slurm", "--np", "4"] + COARSE, tmp_path,
+              timeout=600)
     assert res.returncode == 0, res.stderr
     st = tmp_path / "st"
     text = (st / "study.sbatch").read_text()
@@ -105,7 +93,7 @@ def test_resume_after_a_kill_gives_the_same_study(tmp_path):
                                      '[set]\n"mesh.h_fine" = 0.004\n"mesh.h_coarse" = 0.02\n'
                                      '"output.checkpoint_every" = 2\n'
                                      '[vary]\n"loading.onset_tol" = [0.001, 0.002, 0.004]\n')
-    whole = cli(["study", "s.toml", "--out", "whole"], tmp_path)
+    whole = cli(["study", "s.toml", "--out", "whole"], tmp_path, timeout=600)
     assert whole.returncode == 0, whole.stderr
     p = subprocess.Popen([sys.executable, "-m", "pfpetsc.cli.main", "study", "s.toml", "--out",
                           "cut"], cwd=tmp_path, env=env(), stdout=subprocess.DEVNULL,
@@ -117,7 +105,7 @@ def test_resume_after_a_kill_gives_the_same_study(tmp_path):
     os.killpg(p.pid, signal.SIGKILL)              # the study and the run it is in
     p.wait()
     assert not (tmp_path / "cut" / "study.csv").exists()
-    res = cli(["study", "s.toml", "--out", "cut", "--resume"], tmp_path)
+    res = cli(["study", "s.toml", "--out", "cut", "--resume"], tmp_path, timeout=600)
     assert res.returncode == 0, res.stderr
     assert "onset_tol=0.001: finished earlier, kept" in res.stdout
     assert rows_without_times(tmp_path / "cut" / "study.csv") == \

@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import List, Optional, Sequence, Tuple
 
 from pfpetsc.cli import ffm_cmd, run_folder, study_cmd
+from pfpetsc.cli.listing import print_names
 
 PROG = "pfpetsc"
 EXIT_INPUT = 2
@@ -202,6 +203,15 @@ def _load(scene_arg, overrides) -> Tuple[object, List[str]]:
         return None, e.problems
 
 
+def _start(scene, problems, petsc, verbosity: int = 1) -> None:
+    """Every input problem at once (exit 2, before PETSc starts), else the scene's warnings
+    and PETSc started with the scene's and the command line's options."""
+    if problems:
+        raise InputError(problems)
+    _warn(scene, verbosity)
+    _init_petsc(scene, petsc)
+
+
 def _warn(scene, verbosity: int = 1) -> None:
     if verbosity > 0 and _RANK == 0:
         for w in scene.warnings:
@@ -263,11 +273,8 @@ def _cmd_run(args, petsc) -> int:
     if restart and scene is not None and saved.is_file():
         before, err = _load(str(saved), [])
         problems += err or run_folder.restart_problems(before.data, scene.data)
-    if problems:
-        raise InputError(problems)
     verbosity = 0 if args.quiet else (2 if args.verbose else 1)
-    _warn(scene, verbosity)
-    _init_petsc(scene, petsc)
+    _start(scene, problems, petsc, verbosity)
 
     def call():
         from pfpetsc.post.report import PlotsObserver
@@ -316,11 +323,7 @@ def _mesh_command():
 def _cmd_mesh(args, petsc) -> int:
     scene, problems = _load(args.scene, args.set)
     out, more = run_folder.out_dir_problems(args.out, args.force, False, "mesh")
-    problems += more
-    if problems:
-        raise InputError(problems)
-    _warn(scene)
-    _init_petsc(scene, petsc)
+    _start(scene, problems + more, petsc)
 
     def call():
         from pfpetsc.scene.params import Params
@@ -337,12 +340,8 @@ def _cmd_scenes(args, petsc) -> int:
     if petsc:
         raise InputError(f"unrecognized argument {petsc[0]!r} (scenes takes no options)")
     from pfpetsc.scene import DEFAULT_SCENE, list_scenes
-    rows = list_scenes()
     if _RANK == 0:
-        width = max((len(n) for n, _ in rows), default=0)
-        for name, desc in rows:
-            mark = " (default)" if name == DEFAULT_SCENE else ""
-            print(f"{name:<{width}}  {desc}{mark}")
+        print_names(list_scenes(), default=DEFAULT_SCENE)
     return 0
 
 
@@ -364,11 +363,7 @@ def _cmd_report(args, petsc) -> int:
 def _cmd_ffm(args, petsc) -> int:
     scene, problems = _load(args.scene, args.set)
     out, more = ffm_cmd.out_problems(args)
-    problems = problems + more + _own_option_problems(scene, petsc)
-    if problems:
-        raise InputError(problems)
-    _warn(scene)
-    _init_petsc(scene, petsc)
+    _start(scene, problems + more + _own_option_problems(scene, petsc), petsc)
 
     def call():
         from pfpetsc.scene.params import Params

@@ -13,6 +13,8 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+from pfpetsc.cli.listing import print_names
+
 
 def add_parsers(sub, epilog) -> dict:
     p = sub.add_parser("study", help="run a study (a sweep of runs)", allow_abbrev=False,
@@ -44,11 +46,8 @@ def cmd_studies(args, petsc, InputError, rank) -> int:
     if petsc:
         raise InputError(f"unrecognized argument {petsc[0]!r} (studies takes no options)")
     from pfpetsc.studies.spec import list_studies
-    rows = list_studies()
     if rank == 0:
-        width = max((len(n) for n, _ in rows), default=0)
-        for name, desc in rows:
-            print(f"{name:<{width}}  {desc}")
+        print_names(list_studies())
     return 0
 
 

@@ -307,24 +307,23 @@ def from_list(fibers: Sequence[Sequence[float]], cell: float, min_gap: Optional[
     return p
 
 
-def positive_length(v, name) -> float:
+def _length(v, name, zero_allowed: bool) -> float:
     try:
         v = float(v)
     except (TypeError, ValueError):
         raise PackingError(f"{name} must be a number, got {v!r}") from None
-    if not (v > 0 and math.isfinite(v)):
-        raise PackingError(f"{name} = {v!r}; allowed: a finite length > 0")
+    if not ((v >= 0 if zero_allowed else v > 0) and math.isfinite(v)):
+        raise PackingError(f"{name} = {v!r}; allowed: a finite length "
+                           f"{'>= 0' if zero_allowed else '> 0'}")
     return v
+
+
+def positive_length(v, name) -> float:
+    return _length(v, name, zero_allowed=False)
 
 
 def nonneg(v, name) -> float:
-    try:
-        v = float(v)
-    except (TypeError, ValueError):
-        raise PackingError(f"{name} must be a number, got {v!r}") from None
-    if not (v >= 0 and math.isfinite(v)):
-        raise PackingError(f"{name} = {v!r}; allowed: a finite length >= 0")
-    return v
+    return _length(v, name, zero_allowed=True)
 
 
 def images(packing: Packing) -> List[Tuple[float, float, float, int]]:

@@ -37,13 +37,7 @@ def curves(out: Path, plan, rows) -> Path:
     ax.set_xlabel(r"average strain $\bar\varepsilon_x$")
     ax.set_ylabel(r"average stress $\bar\sigma_x$ [MPa]")
     ax.set_title(f"study {plan['name']}: stress-strain curves", fontsize=10)
-    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.15), ncol=3,
-              frameon=False)
-    fig.tight_layout()
-    path = out / "curves.png"
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, out / "curves.png", legend=(ax, -0.15, 3))
 
 
 def _ffm_closed_form(scene: dict, radius, biaxial_ratio=0.0):
@@ -87,12 +81,7 @@ def size_effect(out: Path, plan, rows) -> list:
     ax.set_xlabel("fiber radius R [um]")
     ax.set_ylabel("average stress [MPa]")
     ax.set_title("size effect", fontsize=10)
-    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.15), ncol=2,
-              frameon=False)
-    fig.tight_layout()
-    paths = [out / "size_effect.png"]
-    fig.savefig(paths[0])
-    plt.close(fig)
+    paths = [_save(plt, fig, out / "size_effect.png", legend=(ax, -0.15, 2))]
     fig, ax = plt.subplots(figsize=(6.4, 4.2), dpi=120)
     td = np.array([r.get("debond_angle_deg") if r.get("debond_angle_deg") is not None
                    else np.nan for r in pts], dtype=float)
@@ -101,10 +90,7 @@ def size_effect(out: Path, plan, rows) -> list:
     ax.set_xlabel("fiber radius R [um]")
     ax.set_ylabel(r"debond angle $\theta_d$ [°]")
     ax.set_title("debond angle against the fiber radius", fontsize=10)
-    fig.tight_layout()
-    paths.append(out / "size_effect_angle.png")
-    fig.savefig(paths[1])
-    plt.close(fig)
+    paths.append(_save(plt, fig, out / "size_effect_angle.png"))
     return paths
 
 
@@ -136,13 +122,20 @@ def biaxial(out: Path, plan, rows) -> list:
     ax.set_xlabel(r"$\bar\sigma_x$ [MPa]")
     ax.set_ylabel(r"$\bar\sigma_y$ [MPa]")
     ax.set_title("critical remote stresses", fontsize=10)
-    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=3,
-              frameon=False)
+    return [_save(plt, fig, out / "biaxial.png", legend=(ax, -0.14, 3))]
+
+
+def _save(plt, fig, path: Path, legend=None) -> Path:
+    """Write and close `fig`; `legend` = (ax, y, ncol): a frameless legend under the axes,
+    where it covers no curve."""
+    if legend:
+        ax, y, ncol = legend
+        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, y), ncol=ncol,
+                  frameon=False)
     fig.tight_layout()
-    path = out / "biaxial.png"
     fig.savefig(path)
     plt.close(fig)
-    return [path]
+    return path
 
 
 HEADLINE = {"curves": None, "size_effect": size_effect, "biaxial": biaxial,
