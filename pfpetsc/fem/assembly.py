@@ -121,6 +121,10 @@ def scatter_add(nloc: int, dofs: np.ndarray, values: np.ndarray) -> np.ndarray:
     return np.bincount(dofs.ravel(), weights=values.ravel(), minlength=nloc)
 
 
+# splits whose tangent is g(d) C0 (isotropic degradation of the whole stiffness)
+ISOTROPIC_SPLITS = ("none", "hybrid")
+
+
 class BulkOperator:
     """Plane-strain bimaterial elasticity with a degraded positive energy on P1 triangles.
 
@@ -160,6 +164,7 @@ class BulkOperator:
             self.cracking = np.all(self.ddofs >= 0, axis=1) & np.isin(
                 lm.tri_material, [i for i, m in enumerate(lm.materials) if m in space_d.materials])
         self._last = None  # (u, d, stress, tangent) of the last residual/Jacobian
+        self._K0 = None    # undegraded element matrices (isotropic splits), on first use
 
     def strains(self, u: np.ndarray) -> np.ndarray:
         """(n, 3) [exx, eyy, gxy] per cell (a view of a component-major array)."""
@@ -201,12 +206,23 @@ class BulkOperator:
         self._last = (u.copy(), None if d is None else d.copy(), sig, C)
         return sig, C
 
-    def residual(self, u: np.ndarray, d: np.ndarray | None) -> np.ndarray:
+    def _element_forces(self, u, d) -> np.ndarray:
+        """(6, n) element internal forces, component-major."""
         sig, _ = self._stress_tangent(u, d)
         s = sig.T                                   # (3, n) rows sxx, syy, sxy
         r = np.empty((6, len(self.area)))
         r[0::2] = self.gxa * s[0] + self.gya * s[2]
         r[1::2] = self.gya * s[1] + self.gxa * s[2]
+        return r
+
+    def residual(self, u: np.ndarray, d: np.ndarray | None) -> np.ndarray:
+        r = self._element_forces(u, d)
+        return np.bincount(self.dofsT.ravel(), weights=r.ravel(), minlength=self.nloc)
+
+    def abs_forces(self, u: np.ndarray, d: np.ndarray | None) -> np.ndarray:
+        """Per local dof, the sum of the absolute element contributions to the residual:
+        the force scale the residual's round-off is relative to."""
+        r = np.abs(self._element_forces(u, d))
         return np.bincount(self.dofsT.ravel(), weights=r.ravel(), minlength=self.nloc)
 
     def element_matrices(self, C: np.ndarray) -> np.ndarray:
@@ -231,8 +247,24 @@ class BulkOperator:
         return K
 
     def add_jacobian(self, A: PETSc.Mat, u: np.ndarray, d: np.ndarray | None) -> None:
+        if self.split in ISOTROPIC_SPLITS:
+            # the tangent is g C0 whatever u is: the element matrices g_e K0_e, with K0
+            # computed once (168 bytes per cell) instead of B^T C B every time
+            self.scatter.add(A, self._k0() * self.degradation(d))
+            return
         _, C = self._stress_tangent(u, d)
         self.scatter.add(A, self.element_matrices(C))
+
+    def _k0(self) -> np.ndarray:
+        """Upper triangles of the undegraded element stiffness matrices, (21, n)."""
+        if self._K0 is None:
+            lam, mu = self.lam, self.mu
+            C0 = np.zeros((len(self.area), 3, 3))
+            C0[:, 0, 0] = C0[:, 1, 1] = lam + 2.0 * mu
+            C0[:, 0, 1] = C0[:, 1, 0] = lam
+            C0[:, 2, 2] = mu
+            self._K0 = self.element_matrices(C0)
+        return self._K0
 
     def driving_energy(self, u: np.ndarray) -> np.ndarray:
         """The energy that drives damage per cell (physics.elasticity.driving_energy)."""
@@ -298,12 +330,19 @@ class CohesiveOperator:
                                 None if closed is None else closed.ravel())
         return gn, gt, db, res
 
-    def residual(self, u, d, broken, closed=None) -> np.ndarray:
+    def _element_forces(self, u, d, broken, closed) -> np.ndarray:
         *_, res = self.response(u, d, broken, closed)
         T = np.stack([res.tn, res.tt], axis=1).reshape(-1, 2, 2)           # (nc, pt, [n, t])
         tg = np.einsum("npk,nki->npi", T, self.R) * self.weight[:, :, None]  # global traction
-        r = np.concatenate([-tg, tg], axis=1)                                 # (nc, 4, 2)
-        return scatter_add(self.nloc, self.dofs, r)
+        return np.concatenate([-tg, tg], axis=1)                              # (nc, 4, 2)
+
+    def residual(self, u, d, broken, closed=None) -> np.ndarray:
+        return scatter_add(self.nloc, self.dofs, self._element_forces(u, d, broken, closed))
+
+    def abs_forces(self, u, d, broken, closed=None) -> np.ndarray:
+        """As BulkOperator.abs_forces."""
+        return scatter_add(self.nloc, self.dofs,
+                           np.abs(self._element_forces(u, d, broken, closed)))
 
     def add_jacobian(self, A: PETSc.Mat, u, d, broken, closed=None) -> None:
         *_, res = self.response(u, d, broken, closed)

@@ -103,8 +103,8 @@ class DisplacementProblem:
         self.x = self.V.global_vec()
         self.A = self.V.matrix()
         self.load = 0.0
-        f_ref = params.interface.sigma_c * params.mesh.h_fine
-        self.solver = NewtonSolver(comm, self, self.A, prefix="u_", atol=1e-9 * f_ref,
+        self._scale = self.V.global_vec()
+        self.solver = NewtonSolver(comm, self, self.A, prefix="u_",
                                    near_null=self._rigid_modes())
         self.passes = []
 
@@ -121,6 +121,19 @@ class DisplacementProblem:
         self._rloc.setArray(r)
         f.zeroEntries()
         self.V.dm.localToGlobal(self._rloc, f, addv=PETSc.InsertMode.ADD_VALUES)
+
+    def force_scale(self, x) -> float:
+        """2-norm of the summed absolute element forces at x (free dofs): the scale of the
+        stopping tests (solvers/newton.py, ATOL_REL)."""
+        self._to_local(x)
+        with phase("assembly-bulk"):
+            a = self.bulk.abs_forces(self.u, self.d)
+        with phase("assembly-cohesive"):
+            a += self.coh.abs_forces(self.u, self.d, self.broken, self.closed)
+        self._rloc.setArray(a)
+        self._scale.zeroEntries()
+        self.V.dm.localToGlobal(self._rloc, self._scale, addv=PETSc.InsertMode.ADD_VALUES)
+        return self._scale.norm()
 
     def jacobian(self, x, A):
         self._to_local(x)

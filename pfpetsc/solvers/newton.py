@@ -4,7 +4,8 @@ from __future__ import annotations
 from petsc4py import PETSc
 
 from .linesearch import EnergyLineSearch, ResidualProbe
-from .petsc_opts import SolverError, get_bool, reason_name, set_defaults
+from .petsc_opts import (SolverError, get_bool, get_real, reason_name, set_defaults,
+                         user_given)
 from .reuse import REBUILD_ITS, PreconditionerReuse
 
 # CG on a reused Cholesky factor below this many global dofs, CG + GAMG with the rigid-body
@@ -60,6 +61,25 @@ def default_options(nglobal: int, atol: float, nranks: int = 1,
     return opts
 
 
+# Scale-aware stopping (used unless -<prefix>snes_atol / -<prefix>ksp_atol are given): the
+# absolute tolerance of each solve is ATOL_REL (-<prefix>atol_rel) times the force scale of its initial guess,
+# the 2-norm of the sum of the absolute element contributions to the residual (`force_scale`
+# of the problem). That is the scale of the internal forces whatever the units, mesh size
+# and load, and the residual's round-off is ~eps times it, so the tolerance stays 1e7
+# above the round-off floor at every size (the former fixed 1e-9 sigma_c h_fine sat at the
+# round-off floor at 400k unknowns and stalled the crack step: issue 15). CG stops at
+# KSP_ATOL_FRACTION of it, so the Newton step it returns meets the SNES test.
+ATOL_REL = 1e-9
+KSP_ATOL_FRACTION = 0.1
+ROUNDOFF = 64 * 2.0 ** -52
+
+
+def scaled_atol(scale: float, rel: float = ATOL_REL) -> float:
+    """The absolute residual tolerance for a force scale: `rel` of it, and never below
+    the residual's round-off (nor zero, so a problem at rest converges at once)."""
+    return max(rel * scale, ROUNDOFF * scale, 1e-300)
+
+
 # SNES stopped on snes_stol (a step too short to change x) with the residual still above
 # snes_atol and snes_rtol: a stagnation, not a solution, so it is reported as a failure
 STALLED = -1000
@@ -68,8 +88,9 @@ STALLED = -1000
 class NewtonSolver:
     """Owns one SNES, its Jacobian and residual vectors; built once, reused every solve.
 
-    `problem` provides residual(x, f) and jacobian(x, A) on global vectors; residual is
-    the gradient of a convex potential (the u-problem at a frozen state), which the energy
+    `problem` provides residual(x, f) and jacobian(x, A) on global vectors, and may provide
+    force_scale(x) (the scale-aware tolerances above; without it `atol` is fixed); residual
+    is the gradient of a convex potential (the u-problem at a frozen state), which the energy
     line search relies on (`-<prefix>energy_linesearch false` switches it off). The
     preconditioner is reused across solves while the Krylov solver converges quickly on
     it (see REBUILD_ITS); a solve that fails on an old preconditioner is repeated once
@@ -84,6 +105,10 @@ class NewtonSolver:
         self.f = A.createVecLeft()
         self._x0 = A.createVecLeft()
         energy = get_bool(prefix, "energy_linesearch", True)
+        scale = getattr(problem, "force_scale", None)
+        self._scale_snes = None if user_given(prefix, "snes_atol") else scale
+        self._scale_ksp = None if user_given(prefix, "ksp_atol") else scale
+        self.atol_rel = get_real(prefix, "atol_rel", ATOL_REL)
         set_defaults(prefix, default_options(A.getSize()[0], atol, A.getComm().getSize(), energy))
         self.probe = ResidualProbe(problem.residual, self.f)
         self.linesearch = EnergyLineSearch(self.f, self.probe) if energy else None
@@ -144,9 +169,22 @@ class NewtonSolver:
         f0 = float(hist[0]) if len(hist) else float("inf")
         return self.snes.getFunctionNorm() <= max(atol, rtol * f0)
 
+    def _set_tolerances(self, x) -> None:
+        if self._scale_snes is None and self._scale_ksp is None:
+            return
+        atol = scaled_atol(self._scale_snes(x) if self._scale_snes else self._scale_ksp(x),
+                           self.atol_rel)
+        if self._scale_snes is not None:
+            self.snes.setTolerances(atol=atol)
+        else:
+            atol = self.snes.getTolerances()[1]
+        if self._scale_ksp is not None:
+            self.snes.getKSP().setTolerances(atol=KSP_ATOL_FRACTION * atol)
+
     def _solve(self, x):
         # the frozen state may have changed since the last probe
         self.probe.forget()
+        self._set_tolerances(x)
         self.snes.solve(None, x)
         reason = self.snes.getConvergedReason()
         if reason == PETSc.SNES.ConvergedReason.CONVERGED_SNORM_RELATIVE and \

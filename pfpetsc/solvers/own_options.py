@@ -2,7 +2,7 @@
 
 No PETSc import here: the command line checks these options before PETSc starts and before
 anything is written (`check`), and the solvers read them with the same parsing
-(`petsc_opts.get_bool` / `get_int`).
+(`petsc_opts.get_bool` / `get_int` / `get_real`).
 """
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ class OptionError(ValueError):
 
 
 # option name after the solver prefix -> kind
-OWN = {"energy_linesearch": "bool", "pc_rebuild_its": "int"}
+OWN = {"energy_linesearch": "bool", "pc_rebuild_its": "int", "atol_rel": "positive real"}
 PREFIXES = ("u_", "d_")
 
 _TRUE = {"", "1", "true", "yes", "on"}
@@ -29,6 +29,14 @@ def parse(kind: str, raw: str | None):
         if val.lower() in _TRUE | _FALSE:
             return val.lower() in _TRUE
         raise ValueError("expected true or false")
+    if kind == "positive real":
+        try:
+            x = float(val)
+        except ValueError:
+            raise ValueError("expected a positive number") from None
+        if not (0.0 < x < float("inf")):
+            raise ValueError("expected a positive number")
+        return x
     try:
         return int(val)
     except ValueError:

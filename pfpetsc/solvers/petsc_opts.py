@@ -39,6 +39,11 @@ def get_int(prefix: str, name: str, default: int) -> int:
     return _own(prefix, name, "int", default)
 
 
+def get_real(prefix: str, name: str, default: float) -> float:
+    """-<prefix><name> as a positive real number."""
+    return _own(prefix, name, "positive real", default)
+
+
 # the options this module wrote, with the value as stored: a later solver of another size
 # in the same process (tests, benchmarks) gets its own defaults, not the first one's
 _written: dict = {}
@@ -55,6 +60,15 @@ def set_defaults(prefix: str, defaults: dict) -> None:
         if ours or not opts.hasName(name):
             opts[name] = val
             _written[name] = opts.getString(name)
+
+
+def user_given(prefix: str, key: str) -> bool:
+    """Whether -<prefix><key> is in the options database and not one of our defaults."""
+    opts = PETSc.Options()
+    name = prefix + key
+    if not opts.hasName(name):
+        return False
+    return not (name in _written and opts.getString(name) == _written[name])
 
 
 def reason_name(enum_cls, reason: int) -> str:

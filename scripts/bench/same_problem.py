@@ -41,6 +41,8 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(os.path.dirname(HERE))
 SYS_PY = "/usr/bin/python3"
 PEER = os.path.join(HERE, "peer_fenics.py")
+sys.path.insert(0, os.path.join(ROOT, "meshes"))
+import plate_with_hole  # noqa: E402  (meshes/ is not a package)
 
 # mesh sizes giving about 25k / 100k / 400k / 1M unknowns (3 per vertex: u_x, u_y, d)
 SIZES = {"plate": {"25k": 0.0117, "100k": 0.00585, "400k": 0.00292, "1M": 0.00185},
@@ -58,48 +60,10 @@ STEPS, INC, TOL, K = 40, 2e-4, 1e-3, 1e-6
 
 def make_mesh(problem: str, h: float, out: str) -> dict:
     """The gmsh mesh (.msh with the groups pfpetsc reads) and its XDMF copy for dolfin."""
-    import gmsh
-    import meshio
     p = PROBLEMS[problem]
-    a, r = p["half"], p["hole"]
-    gmsh.initialize(argv=[], readConfigFiles=False)
-    try:
-        gmsh.option.setNumber("General.Terminal", 0)
-        gmsh.model.add(problem)
-        geo = gmsh.model.geo
-        # the right edge has a vertex at (a, 0): the pin of both codes
-        pts = [geo.addPoint(x, y, 0) for x, y in
-               [(-a, -a), (a, -a), (a, 0.0), (a, a), (-a, a)]]
-        edges = [geo.addLine(pts[i], pts[(i + 1) % 5]) for i in range(5)]
-        c = geo.addPoint(0, 0, 0)
-        q = [geo.addPoint(x, y, 0) for x, y in [(r, 0), (0, r), (-r, 0), (0, -r)]]
-        arcs = [geo.addCircleArc(q[i], c, q[(i + 1) % 4]) for i in range(4)]
-        outer = geo.addCurveLoop(edges)
-        hole = geo.addCurveLoop(arcs)
-        matrix = geo.addPlaneSurface([outer, hole])
-        surfaces = {"matrix": [matrix]}
-        if p["inclusion"] is not None:
-            surfaces["fiber"] = [geo.addPlaneSurface([hole])]
-        geo.synchronize()
-        for name, s in surfaces.items():
-            gmsh.model.addPhysicalGroup(2, s, name=name)
-        for name, e in {"bottom": [edges[0]], "right": edges[1:3], "top": [edges[3]],
-                        "left": [edges[4]]}.items():
-            gmsh.model.addPhysicalGroup(1, e, name=name)
-        gmsh.option.setNumber("Mesh.MeshSizeMin", h)
-        gmsh.option.setNumber("Mesh.MeshSizeMax", h)
-        gmsh.option.setNumber("Mesh.MeshSizeFromPoints", 0)
-        gmsh.option.setNumber("Mesh.MeshSizeExtendFromBoundary", 0)
-        gmsh.option.setNumber("Mesh.Algorithm", 6)
-        gmsh.model.mesh.generate(2)
-        gmsh.option.setNumber("Mesh.MshFileVersion", 4.1)
-        gmsh.write(out + ".msh")
-    finally:
-        gmsh.finalize()
-    m = meshio.read(out + ".msh")
-    tri = m.get_cells_type("triangle")
-    meshio.write(out + ".xdmf", meshio.Mesh(m.points[:, :2], [("triangle", tri)]))
-    return {"vertices": len(m.points), "cells": len(tri)}
+    nv, ntri = plate_with_hole.make(out + ".msh", h, p["half"], p["hole"],
+                                    inclusion=p["inclusion"] is not None, xdmf=True)
+    return {"vertices": nv, "cells": ntri}
 
 
 def write_scene(problem: str, msh: str, path: str) -> None:
