@@ -83,3 +83,99 @@ def test_the_run_does_not_depend_on_the_force_units(plate_msh, tmp_path, scale):
         assert float(b["stress_x"]) == pytest.approx(scale * float(a["stress_x"]), rel=1e-7)
         assert float(b["max_damage"]) == pytest.approx(float(a["max_damage"]), rel=1e-7)
     assert float(ref[-1]["max_damage"]) > 0.05   # the damage did evolve
+
+
+# ------------------------------------------------------- switching CHOLMOD / MUMPS factor
+def test_switching_factor_modes():
+    """CHOLMOD reused while factors live long; refactoring with MUMPS at every update once
+    a factor lived SHORT_LIFE updates or fewer; back when a probe reuse needs few CG
+    iterations; renew = a new solver."""
+    from petsc4py import PETSc
+    from pfpetsc.solvers.switching import PROBE_EVERY, PROBE_ITS, SHORT_LIFE, SwitchingCholesky
+    P = PETSc.Mat().createAIJ([4, 4], nnz=1, comm=PETSc.COMM_SELF)
+    for i in range(4):
+        P.setValue(i, i, 2.0)
+    P.assemble()
+    ksp = PETSc.KSP().create(PETSc.COMM_SELF)
+    ksp.setOperators(P, P)
+    ksp.setType("cg")
+    ksp.getPC().setType("cholesky")
+    ksp.getPC().setFactorSolverType("cholmod")
+    sw = SwitchingCholesky(ksp, "t_")
+
+    def serve(updates):          # the factor serves `updates` updates, then a rebuild
+        for _ in range(updates - 1):
+            assert not sw.force(1)
+            sw.reused()
+        sw.rebuilt()
+
+    sw.rebuilt()
+    assert sw.active == "cholmod"
+    serve(SHORT_LIFE + 1)                   # a long life: still CHOLMOD reuse
+    assert (sw.active, sw.burst) == ("cholmod", False)
+    serve(SHORT_LIFE)                       # a short one: burst mode
+    assert (sw.active, sw.burst) == ("mumps", True)
+    def burst_until_probe():
+        for _ in range(PROBE_EVERY - 1):    # burst: every update rebuilds ...
+            assert sw.force(1)
+            sw.rebuilt()
+            assert sw.active == "mumps"
+        assert not sw.force(1)              # ... except the probe, which reuses
+        sw.reused()
+
+    burst_until_probe()
+    assert sw.force(PROBE_ITS + 5)          # the old factor was bad: stay in burst
+    sw.rebuilt()
+    assert sw.active == "mumps"
+    burst_until_probe()
+    assert sw.force(PROBE_ITS)              # the old factor was good: back to CHOLMOD
+    sw.rebuilt()
+    assert (sw.active, sw.burst) == ("cholmod", False)
+    assert sw.bursts == 1
+    sw.renew()
+    sw.rebuilt()
+    assert (sw.active, sw.burst) == ("cholmod", False)
+    b = P.createVecLeft()
+    b.set(1.0)
+    x = b.duplicate()
+    for package in ("mumps", "cholmod"):    # each package, swapped into the KSP, solves
+        sw._use(package)
+        assert ksp.getPC().getFactorSolverType() == package
+        x.set(0.0)
+        ksp.solve(b, x)
+        assert np.allclose(x.getArray(), 0.5)
+
+
+def _run(params, out):
+    from pfpetsc.problem.run import Run, standard_observers
+    run = Run(params, str(out), standard_observers(0), verbosity=0)
+    assert run.execute() == 0
+    return run
+
+
+def test_switching_factor_gives_the_plain_factor_results(plate_msh, tmp_path):
+    """Through the plate's crack step (1 rank): MUMPS refactoring takes over while factors
+    live short and CHOLMOD comes back; the curve is the one of CHOLMOD alone."""
+    from petsc4py import PETSc
+    from pfpetsc.solvers.petsc_opts import set_defaults
+    if PETSc.COMM_WORLD.getSize() != 1:
+        pytest.skip("the switching factor is the one-rank default")
+    fine = str(tmp_path / "plate.msh")
+    plate_with_hole.make(fine, 0.02)
+    p = plate_params(fine, steps=9, inc=1e-3)
+    run = _run(p, tmp_path / "switch")
+    sw = run.sim.disp.solver.switching
+    assert sw is not None and sw.bursts >= 1 and sw.factorizations["mumps"] > 0
+    assert not sw.burst and sw.active == "cholmod"      # calm again after the crack
+    db = PETSc.Options()
+    db["u_pc_switch"] = "false"
+    try:
+        plain = _run(p, tmp_path / "plain")
+    finally:
+        db.delValue("u_pc_switch")
+    assert plain.sim.disp.solver.switching is None
+    a, b = _history(tmp_path / "switch"), _history(tmp_path / "plain")
+    assert [r["staggered"] for r in a] == [r["staggered"] for r in b]
+    assert min(float(r["stress_x"]) for r in a) < 0.05 * max(float(r["stress_x"]) for r in a)
+    for x, y in zip(a, b):
+        assert float(x["stress_x"]) == pytest.approx(float(y["stress_x"]), rel=1e-7, abs=1e-9)

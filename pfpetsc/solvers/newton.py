@@ -7,6 +7,7 @@ from .linesearch import EnergyLineSearch, ResidualProbe
 from .petsc_opts import (SolverError, get_bool, get_real, reason_name, set_defaults,
                          user_given)
 from .reuse import REBUILD_ITS, PreconditionerReuse
+from .switching import SwitchingCholesky
 
 # CG on a reused Cholesky factor below this many global dofs, CG + GAMG with the rigid-body
 # near-null space above: the factor is several times faster per staggered iteration up to
@@ -80,6 +81,17 @@ def scaled_atol(scale: float, rel: float = ATOL_REL) -> float:
     return max(rel * scale, ROUNDOFF * scale, 1e-300)
 
 
+def use_switching(prefix: str, nranks: int, reuse: bool) -> bool:
+    """The switching CHOLMOD/MUMPS factor (switching.py) replaces the default one-rank
+    CHOLMOD factor unless the user chose the preconditioner or `-<prefix>pc_switch false`."""
+    opts = PETSc.Options(prefix)
+    return (nranks == 1 and reuse and get_bool(prefix, "pc_switch", True)
+            and opts.getString("pc_type", "") == "cholesky"
+            and opts.getString("pc_factor_mat_solver_type", "") == "cholmod"
+            and not user_given(prefix, "pc_type")
+            and not user_given(prefix, "pc_factor_mat_solver_type"))
+
+
 # SNES stopped on snes_stol (a step too short to change x) with the residual still above
 # snes_atol and snes_rtol: a stagnation, not a solution, so it is reported as a failure
 STALLED = -1000
@@ -120,6 +132,10 @@ class NewtonSolver:
         if self.linesearch is not None:
             snes.setLineSearchPreCheck(self.linesearch)
         snes.setFromOptions()
+        self.switching = None
+        if use_switching(prefix, A.getComm().getSize(), self.pc.enabled):
+            self.switching = SwitchingCholesky(snes.getKSP(), prefix)
+            self.pc.listener = self.switching
         snes.setConvergenceHistory(reset=True)  # its first entry: the initial residual norm
         self.snes = snes
         self.stats = {"solves": 0, "newton": 0, "linear": 0, "retries": 0}

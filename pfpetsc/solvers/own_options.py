@@ -13,7 +13,8 @@ class OptionError(ValueError):
 
 
 # option name after the solver prefix -> kind
-OWN = {"energy_linesearch": "bool", "pc_rebuild_its": "int", "atol_rel": "positive real"}
+OWN = {"energy_linesearch": "bool", "pc_rebuild_its": "int", "atol_rel": "positive real",
+       "pc_switch": "bool"}
 PREFIXES = ("u_", "d_")
 
 _TRUE = {"", "1", "true", "yes", "on"}

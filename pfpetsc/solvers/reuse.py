@@ -31,11 +31,14 @@ class PreconditionerReuse:
         self._fresh = False    # the last solve ran on a just-built preconditioner
         self._base_its = 0
         self.always = False    # rebuild at every update (plain behaviour; retries use it)
+        self.listener = None   # told of every rebuild and reuse (switching.py)
         self.builds = 0        # preconditioner builds
         self.updates = 0       # operator updates (a build or a reuse each)
 
     def invalidate(self) -> None:
         self._rebuild = True
+        if self.listener is not None:
+            self.listener.renew()
 
     def update(self, A: PETSc.Mat, last_its: int) -> bool:
         """A was re-assembled; `last_its` = Krylov iterations of the last solve. Copies A
@@ -49,10 +52,13 @@ class PreconditionerReuse:
                 self._base_its = last_its
             elif last_its > self._base_its + self.rebuild_its:
                 self._rebuild = True
-        rebuild = self._rebuild or self.always
+        forced = self.listener.force(last_its) if self.listener is not None else False
+        rebuild = self._rebuild or self.always or forced
         if rebuild:
             A.copy(self.P, structure=PETSc.Mat.Structure.SAME_NONZERO_PATTERN)
             self.builds += 1
+        if self.listener is not None:
+            (self.listener.rebuilt if rebuild else self.listener.reused)()
         self._fresh = rebuild
         self._rebuild = False
         return rebuild

@@ -20,6 +20,8 @@ CANDIDATES = {
     "cholmod": ("cholesky", "cholmod", {}),
     "cholmod-supernodal": ("cholesky", "cholmod", {"mat_cholmod_factor": "SUPERNODAL"}),
     "cholmod-simplicial": ("cholesky", "cholmod", {"mat_cholmod_factor": "SIMPLICIAL"}),
+    "cholmod-nd": ("cholesky", "cholmod", {"pc_factor_mat_ordering_type": "nd"}),
+    "cholmod-metis-only": ("cholesky", "cholmod", {"mat_cholmod_default_nesdis": "true"}),
     "mumps-cholesky": ("cholesky", "mumps", {}),
     "mumps-cholesky-metis": ("cholesky", "mumps", {"mat_mumps_icntl_7": 5}),
     "mumps-lu": ("lu", "mumps", {}),
