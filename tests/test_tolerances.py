@@ -153,27 +153,30 @@ def _run(params, out):
     return run
 
 
-def test_switching_factor_gives_the_plain_factor_results(plate_msh, tmp_path):
-    """Through the plate's crack step (1 rank): MUMPS refactoring takes over while factors
-    live short and CHOLMOD comes back; the curve is the one of CHOLMOD alone."""
+def test_switching_factor_gives_the_plain_factor_results(plate_msh, tmp_path, monkeypatch):
+    """Through the plate's crack step (1 rank), for the u- and (on a factor here) the
+    d-solve: MUMPS refactoring takes over while factors live short and CHOLMOD comes back;
+    the curve is the one of CHOLMOD alone."""
     from petsc4py import PETSc
-    from pfpetsc.solvers.petsc_opts import set_defaults
+    from pfpetsc.solvers import bounded
     if PETSc.COMM_WORLD.getSize() != 1:
         pytest.skip("the switching factor is the one-rank default")
+    monkeypatch.setattr(bounded, "DAMAGE_DIRECT_MIN", 0)   # the d-solve on a factor too
     fine = str(tmp_path / "plate.msh")
     plate_with_hole.make(fine, 0.02)
     p = plate_params(fine, steps=9, inc=1e-3)
     run = _run(p, tmp_path / "switch")
-    sw = run.sim.disp.solver.switching
-    assert sw is not None and sw.bursts >= 1 and sw.factorizations["mumps"] > 0
-    assert not sw.burst and sw.active == "cholmod"      # calm again after the crack
+    for sw in (run.sim.disp.solver.switching, run.sim.dmg.solver.switching):
+        assert sw is not None and sw.bursts >= 1 and sw.factorizations["mumps"] > 0
+        assert not sw.burst and sw.active == "cholmod"  # calm again after the crack
     db = PETSc.Options()
-    db["u_pc_switch"] = "false"
+    db["u_pc_switch"] = db["d_pc_switch"] = "false"
     try:
         plain = _run(p, tmp_path / "plain")
     finally:
         db.delValue("u_pc_switch")
-    assert plain.sim.disp.solver.switching is None
+        db.delValue("d_pc_switch")
+    assert plain.sim.disp.solver.switching is None and plain.sim.dmg.solver.switching is None
     a, b = _history(tmp_path / "switch"), _history(tmp_path / "plain")
     assert [r["staggered"] for r in a] == [r["staggered"] for r in b]
     assert min(float(r["stress_x"]) for r in a) < 0.05 * max(float(r["stress_x"]) for r in a)

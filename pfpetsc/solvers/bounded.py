@@ -4,9 +4,10 @@ from __future__ import annotations
 
 from petsc4py import PETSc
 
-from .newton import REDUNDANT_MAX_RANKS, factor_options
+from .newton import REDUNDANT_MAX_RANKS, factor_options, use_switching
 from .petsc_opts import SolverError, reason_name, set_defaults
 from .reuse import REBUILD_ITS, PreconditionerReuse
+from .switching import SwitchingCholesky
 
 # TAO's reasons: PETSc.TAO.Reason up to petsc4py 3.18, PETSc.TAO.ConvergedReason later
 TAO_REASON = getattr(PETSc.TAO, "ConvergedReason", None) or PETSc.TAO.Reason
@@ -39,7 +40,8 @@ class LinearDamageSolver:
     """(2 psi_H + Gc/l) d - Gc l lap d = 2 psi_H (psi_H: the history field): SPD, one KSP solve per staggered iteration.
 
     CG from the previous d on a preconditioner kept across solves (solvers/reuse.py): the
-    operator changes only through the history field."""
+    operator changes only through the history field; on one rank with a factor, the
+    switching CHOLMOD/MUMPS factor of the u-solve (switching.py)."""
 
     def __init__(self, comm, A: PETSc.Mat, prefix: str = "d_"):
         set_defaults(prefix, damage_default_options(A.getSize()[0], A.getComm().getSize()))
@@ -50,6 +52,11 @@ class LinearDamageSolver:
         self.ksp.setOperators(A, self.pc.P)
         self.ksp.setFromOptions()
         self.ksp.setInitialGuessNonzero(self.pc.enabled)
+        # as for the u-solve: MUMPS refactoring while the history changes fast
+        self.switching = None
+        if use_switching(prefix, A.getComm().getSize(), self.pc.enabled):
+            self.switching = SwitchingCholesky(self.ksp, prefix)
+            self.pc.listener = self.switching
         self._x0 = A.createVecLeft()
         self.stats = {"solves": 0, "linear": 0, "retries": 0}
 
