@@ -8,8 +8,10 @@ Problems (``--problem``):
           right edge, u_y = 0 at (0.5, 0); 40 strain increments of 2e-4; tol 1e-3.
   fiber   ours, without a cohesive interface: the paper's single-fiber material (epoxy
           matrix around a carbon fiber that does not crack, perfectly bonded) in the full
-          square cell of side 0.2 mm, uniform triangles, the same loading and split; the
-          fiber is a stiff inclusion that concentrates the stress where the matrix cracks.
+          square cell of side 0.2 mm, uniform triangles, the same split, 40 increments of
+          1e-3; the fiber is a stiff inclusion that concentrates the stress where the
+          matrix cracks. pfpetsc only so far (--pfpetsc-only): the peer models one
+          material.
 
 One gmsh mesh serves both codes: ``.msh`` for pfpetsc (kind = "msh"), meshio XDMF for
 dolfin. The runs alternate (pfpetsc, peer, pfpetsc, peer, ...), each on one core. The
@@ -53,7 +55,7 @@ PROBLEMS = {
     # the paper's epoxy and carbon fiber (DESIGN 3.3); 25k..400k resolve l = 0.9 um at
     # h = 2.6 l .. 0.65 l
     "fiber": dict(half=0.1, hole=0.0125, E=2800.0, nu=0.33, Gc=0.016, ell=0.0009,
-                  inclusion=dict(E=201000.0, nu=0.22)),
+                  inclusion=dict(E=201000.0, nu=0.22), inc=1e-3),
 }
 STEPS, INC, TOL, K = 40, 2e-4, 1e-3, 1e-6
 
@@ -98,9 +100,9 @@ irreversibility = "history"
 residual_stiffness = {K}
 
 [loading]
-max_strain = {STEPS * INC:.10g}
-initial_step = {INC}
-max_step = {INC}
+max_strain = {STEPS * p.get('inc', INC):.10g}
+initial_step = {p.get('inc', INC)}
+max_step = {p.get('inc', INC)}
 stop_drop = 1.0
 onset_refine = false
 
@@ -163,7 +165,7 @@ def run_peer(xdmf: str, out_json: str, problem: str) -> dict:
     if p["inclusion"] is not None:
         raise SystemExit("the peer script models the matrix-only plate; the fiber "
                          "problem is pfpetsc-only for now")
-    cmd = [SYS_PY, PEER, xdmf, out_json, "--steps", str(STEPS), "--inc", str(INC),
+    cmd = [SYS_PY, PEER, xdmf, out_json, "--steps", str(STEPS), "--inc", str(p.get("inc", INC)),
            "--tol", str(TOL), "--E", str(p["E"]), "--nu", str(p["nu"]), "--Gc", str(p["Gc"]),
            "--ell", str(p["ell"]), "--k", str(K), "--half", str(p["half"])]
     t = time.perf_counter()
