@@ -63,11 +63,11 @@ def default_options(nglobal: int, atol: float, nranks: int = 1,
 
 
 # Scale-aware stopping (used unless -<prefix>snes_atol / -<prefix>ksp_atol are given): the
-# absolute tolerance of each solve is ATOL_REL (-<prefix>atol_rel) times the force scale of its initial guess,
-# the 2-norm of the sum of the absolute element contributions to the residual (`force_scale`
-# of the problem). That is the scale of the internal forces whatever the units, mesh size
-# and load, and the residual's round-off is ~eps times it, so the tolerance stays 1e7
-# above the round-off floor at every size (the former fixed 1e-9 sigma_c h_fine sat at the
+# absolute tolerance of each solve is ATOL_REL (-<prefix>atol_rel) times the force scale of
+# its initial guess, the 2-norm of the sum of the absolute element contributions to the
+# residual (`force_scale` of the problem). That is the scale of the internal forces
+# whatever the units, mesh size and load, and the residual's round-off is ~eps times it, so
+# the tolerance stays 1e7 above the round-off floor at every size (the former fixed 1e-9 sigma_c h_fine sat at the
 # round-off floor at 400k unknowns and stalled the crack step: issue 15). CG stops at
 # KSP_ATOL_FRACTION of it, so the Newton step it returns meets the SNES test.
 ATOL_REL = 1e-9

@@ -232,9 +232,8 @@ def fresh_solver(P, solver_opts: dict | None):
     for k, v in (solver_opts or {}).items():
         if "u_" + k not in CMDLINE_U:  # the command line wins (e.g. -u_ksp_rtol)
             opts["u_" + k] = v
-    f_ref = P.params.interface.sigma_c * P.params.mesh.h_fine
-    P.solver = NewtonSolver(P.comm, P, P.A, prefix="u_", atol=1e-9 * f_ref,
-                            near_null=P._rigid_modes())
+    # the code's scale-aware tolerances (P has force_scale), as DisplacementProblem builds it
+    P.solver = NewtonSolver(P.comm, P, P.A, prefix="u_", near_null=P._rigid_modes())
     P.solver.snes.setConvergenceHistory(reset=True)  # Krylov iterations per Newton step
     return P.solver
 
