@@ -272,6 +272,10 @@ def write_md(a, petsc, results) -> None:
         lines.append("| " + " | ".join(cells) + " |")
     lines += ["", ""]
     new = not os.path.exists(a.md)
+    if not new:
+        with open(a.md) as f:
+            if not f.read().endswith("\n\n"):
+                lines.insert(0, "")      # a blank line before the new section
     with open(a.md, "a") as f:
         if new:
             f.write("# Same problem, same mesh: pfpetsc against a plain FEniCS script\n\n"
