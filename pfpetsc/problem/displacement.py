@@ -113,27 +113,25 @@ class DisplacementProblem:
         self.V.to_local(x, self.uloc)
 
     def residual(self, x, f):
-        self._to_local(x)
-        with phase("assembly-bulk"):
-            r = self.bulk.residual(self.u, self.d)
-        with phase("assembly-cohesive"):
-            r += self.coh.residual(self.u, self.d, self.broken, self.closed)
-        self._rloc.setArray(r)
-        f.zeroEntries()
-        self.V.dm.localToGlobal(self._rloc, f, addv=PETSc.InsertMode.ADD_VALUES)
+        self._assemble_forces(x, f, "residual")
 
     def force_scale(self, x) -> float:
         """2-norm of the summed absolute element forces at x (free dofs): the scale of the
         stopping tests (solvers/newton.py, ATOL_REL)."""
+        self._assemble_forces(x, self._scale, "abs_forces")
+        return self._scale.norm()
+
+    def _assemble_forces(self, x, f, kind: str) -> None:
+        """f = the global assembly at x of the operators' `kind` ("residual": the internal
+        forces; "abs_forces": their summed absolute element contributions)."""
         self._to_local(x)
         with phase("assembly-bulk"):
-            a = self.bulk.abs_forces(self.u, self.d)
+            r = getattr(self.bulk, kind)(self.u, self.d)
         with phase("assembly-cohesive"):
-            a += self.coh.abs_forces(self.u, self.d, self.broken, self.closed)
-        self._rloc.setArray(a)
-        self._scale.zeroEntries()
-        self.V.dm.localToGlobal(self._rloc, self._scale, addv=PETSc.InsertMode.ADD_VALUES)
-        return self._scale.norm()
+            r += getattr(self.coh, kind)(self.u, self.d, self.broken, self.closed)
+        self._rloc.setArray(r)
+        f.zeroEntries()
+        self.V.dm.localToGlobal(self._rloc, f, addv=PETSc.InsertMode.ADD_VALUES)
 
     def jacobian(self, x, A):
         self._to_local(x)
