@@ -74,6 +74,7 @@ def test_parameters_of_an_empty_scene_are_the_documented_defaults():
         "geometry.radius2": p.geometry.radius,      # radius
         "mesh.h_interface": p.mesh.h_fine,          # h_fine
         "mesh.grading": 2 * p.geometry.radius,      # 2 * radius
+        "geometry.min_gap": 0.1 * p.geometry.radius,  # 0.1 radius
     }
     checked = 0
     for dotted, text in docs.items():

@@ -19,7 +19,8 @@ BUILTINS = ["single-fiber", "single-fiber-at1", "single-fiber-half", "two-fibers
 # The key names scripts rely on (the scene schema of the brief), per section.
 REQUIRED_KEYS = {
     "geometry": {"kind", "radius", "cell", "symmetry", "distance", "angle", "radius2",
-                 "offset_x", "msh"},
+                 "offset_x", "vf", "n_fibers", "radius_std", "min_gap", "seed", "fibers",
+                 "tile", "shift", "msh"},
     "mesh": {"h_fine", "h_coarse", "h_interface", "fine_band", "fine_strip", "grading",
              "max_cells"},
     "interface": {"sigma_c", "G_Ic", "tau_c", "G_IIc", "gnc1_ratio", "gtc1_ratio", "breakable",

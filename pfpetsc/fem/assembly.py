@@ -121,6 +121,23 @@ def scatter_add(nloc: int, dofs: np.ndarray, values: np.ndarray) -> np.ndarray:
     return np.bincount(dofs.ravel(), weights=values.ravel(), minlength=nloc)
 
 
+def _seam_strains(shift: np.ndarray, dN: np.ndarray):
+    """(cells, E): the cells with a lattice shift at some corner and, per such cell, the
+    (3, 3) map from the macro strain to its strain: corner a moves by H a_c with
+    H = [[eps_xx, 0], [gamma_xy, eps_yy]] (BulkOperator)."""
+    seam = np.flatnonzero(np.any(shift != 0.0, axis=(1, 2)))
+    sx, sy = shift[seam, :, 0], shift[seam, :, 1]
+    gx, gy = dN[seam, :, 0], dN[seam, :, 1]
+    E = np.zeros((len(seam), 3, 3))
+    E[:, 0, 0] = np.sum(gx * sx, axis=1)              # u_x = eps_xx a_x
+    E[:, 1, 1] = np.sum(gy * sy, axis=1)              # u_y = gamma a_x + eps_yy a_y
+    E[:, 1, 2] = np.sum(gy * sx, axis=1)
+    E[:, 2, 0] = np.sum(gy * sx, axis=1)
+    E[:, 2, 1] = np.sum(gx * sy, axis=1)
+    E[:, 2, 2] = np.sum(gx * sx, axis=1)
+    return seam, E
+
+
 # splits whose tangent is g(d) C0 (isotropic degradation of the whole stiffness)
 ISOTROPIC_SPLITS = ("none", "hybrid")
 
@@ -132,6 +149,12 @@ class BulkOperator:
     exactly over each triangle for linear d (strain is constant on a P1 triangle), which
     makes the u-residual the exact derivative of the discrete energy used by the damage
     problem.
+
+    On a periodic cell (mesh/periodic.py) the macro strain eps = (eps_xx, eps_yy, gamma_xy)
+    is the displacement gradient H = [[eps_xx, 0], [gamma_xy, eps_yy]] (H_xy = 0 removes the
+    rigid rotation; its symmetric part is the strain), and a cell that reaches a vertex
+    across the seam by the lattice vector a adds H a to that corner's displacement: a
+    constant strain E_e eps on the seam cells only (`macro`, set by the problem).
 
     Per-cell arrays are component-major ((3, n) shape-function gradients, (6, n) dofs),
     so every operation below works on whole contiguous rows: B is never formed (it is
@@ -146,7 +169,10 @@ class BulkOperator:
         self.k = float(k)
         self.lam = np.asarray(lam, float)
         self.mu = np.asarray(mu, float)
-        self.area, dN = p1_gradients(lm.coords[lm.tri])
+        x = lm.cell_coords(lm.tri)
+        self.area, dN = p1_gradients(x)
+        self.macro = np.zeros(3)
+        self.seam, self.E_seam = _seam_strains(x - lm.coords[lm.tri], dN)
         self.gx = np.ascontiguousarray(dN[:, :, 0].T)     # (3, n) dN_a/dx
         self.gy = np.ascontiguousarray(dN[:, :, 1].T)
         self.gxa = self.gx * self.area                     # times the cell area
@@ -163,18 +189,26 @@ class BulkOperator:
             # a material that cannot crack is never degraded (not even by k)
             self.cracking = np.all(self.ddofs >= 0, axis=1) & np.isin(
                 lm.tri_material, [i for i, m in enumerate(lm.materials) if m in space_d.materials])
-        self._last = None  # (u, d, stress, tangent) of the last residual/Jacobian
+        self._last = None  # (u, d, macro, stress, tangent) of the last residual/Jacobian
         self._K0 = None    # undegraded element matrices (isotropic splits), on first use
 
     def strains(self, u: np.ndarray) -> np.ndarray:
-        """(n, 3) [exx, eyy, gxy] per cell (a view of a component-major array)."""
+        """(n, 3) [exx, eyy, gxy] per cell (a view of a component-major array), the seam
+        cells' macro strain part included."""
+        eps = self._dof_strains(u)
+        if len(self.seam) and np.any(self.macro):
+            eps[:, self.seam] += np.einsum("nij,j->in", self.E_seam, self.macro)
+        return eps.T
+
+    def _dof_strains(self, u: np.ndarray) -> np.ndarray:
+        """(3, n) strains of the vertex values alone."""
         ue = u[self.dofsT]                         # (6, n)
         ux, uy = ue[0::2], ue[1::2]
         eps = np.empty((3, len(self.area)))
         np.einsum("an,an->n", self.gx, ux, out=eps[0])
         np.einsum("an,an->n", self.gy, uy, out=eps[1])
         eps[2] = np.einsum("an,an->n", self.gy, ux) + np.einsum("an,an->n", self.gx, uy)
-        return eps.T
+        return eps
 
     def vertex_damage(self, d: np.ndarray | None) -> np.ndarray:
         if d is None or self.ddofs is None:
@@ -199,21 +233,54 @@ class BulkOperator:
         it just computed, so the last pair is kept: the kernel then runs once per Newton
         step (the comparison costs a hundredth of the kernel)."""
         last = self._last
-        if (last is not None and np.array_equal(last[0], u)
+        if (last is not None and np.array_equal(last[0], u) and np.array_equal(last[2], self.macro)
                 and (d is None if last[1] is None else d is not None and np.array_equal(last[1], d))):
-            return last[2], last[3]
+            return last[3], last[4]
         _, (sig, C, _, _) = self.response(u, d, energies=False)
-        self._last = (u.copy(), None if d is None else d.copy(), sig, C)
+        self._last = (u.copy(), None if d is None else d.copy(), self.macro.copy(), sig, C)
         return sig, C
 
     def _element_forces(self, u, d) -> np.ndarray:
         """(6, n) element internal forces, component-major."""
         sig, _ = self._stress_tangent(u, d)
-        s = sig.T                                   # (3, n) rows sxx, syy, sxy
-        r = np.empty((6, len(self.area)))
-        r[0::2] = self.gxa * s[0] + self.gya * s[2]
-        r[1::2] = self.gya * s[1] + self.gxa * s[2]
+        return self._forces_of(sig.T)
+
+    def _forces_of(self, s: np.ndarray, cells=slice(None)) -> np.ndarray:
+        """(6, n) element forces area B^T s of per-cell stresses s (3, n)."""
+        gxa, gya = self.gxa[:, cells], self.gya[:, cells]
+        r = np.empty((6, s.shape[1]))
+        r[0::2] = gxa * s[0] + gya * s[2]
+        r[1::2] = gya * s[1] + gxa * s[2]
         return r
+
+    # the macro strain of a periodic cell ----------------------------------------------------
+    def stress_integral(self, u, d) -> np.ndarray:
+        """(3,) this rank's integral of the stress over its cells (volume average times
+        area: the homogenized stress of a periodic cell)."""
+        sig, _ = self._stress_tangent(u, d)
+        return self.area @ sig
+
+    def macro_sensitivity(self, u, d):
+        """(f, t): f (nloc, 3) the derivative of the local residual with respect to each
+        macro strain component, and t (3, 3) that of the stress integral, at fixed vertex
+        values (the seam cells' constant strains E_e)."""
+        f = np.zeros((self.nloc, 3))
+        t = np.zeros((3, 3))
+        if not len(self.seam):
+            return f, t
+        _, C = self._stress_tangent(u, d)
+        CE = np.einsum("nij,njk->nik", C[self.seam], self.E_seam)        # (ns, 3, 3)
+        dofs = self.dofsT[:, self.seam].ravel()
+        for k in range(3):
+            r = self._forces_of(CE[:, :, k].T, self.seam)
+            f[:, k] = np.bincount(dofs, weights=r.ravel(), minlength=self.nloc)
+        t = np.einsum("n,nik->ik", self.area[self.seam], CE)
+        return f, t
+
+    def stress_integral_rate(self, u, d, du: np.ndarray) -> np.ndarray:
+        """(3,) derivative of the stress integral in the direction du of the vertex values."""
+        _, C = self._stress_tangent(u, d)
+        return np.einsum("n,nij,jn->i", self.area, C, self._dof_strains(du))
 
     def residual(self, u: np.ndarray, d: np.ndarray | None) -> np.ndarray:
         r = self._element_forces(u, d)
@@ -285,7 +352,7 @@ class CohesiveOperator:
     """
 
     def __init__(self, lm, space_u, law: InterfaceLaw, space_d=None):
-        x = lm.coords[lm.coh]
+        x = lm.cell_coords(lm.coh)
         t = x[:, 1] - x[:, 0]
         L = np.linalg.norm(t, axis=1)
         self.length = L

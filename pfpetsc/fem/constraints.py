@@ -10,6 +10,10 @@ fiber cells (`cell_sets`) are Dirichlet conditions on the cell edges:
 - "fixed": u_c = 0 (a symmetry line through the origin, or the pin that holds a full
   cell against rigid translation in y).
 
+A periodic cell (mesh/periodic.py) has no edges: the macro strain enters through the lattice
+shifts of the cells across the seam (fem/assembly.py), and its one set is the corner vertex,
+fixed in both components against rigid translation (`periodic_sets`).
+
 `AffineConstraints` holds the sets resolved on one field space: the constrained local dofs
 and their coefficients G (n_c, 3). T is the field space's section: its constrained dofs
 are not in the global vector, so a global vector holds exactly the free unknowns, matrix
@@ -29,7 +33,7 @@ import numpy as np
 
 @dataclass(frozen=True)
 class EdgeConstraint:
-    edge: str        # "left", "right", "bottom", "top", or "pin"
+    edge: str        # "left", "right", "bottom", "top", "pin" or "corner"
     component: int   # 0: u_x, 1: u_y
     kind: str        # "macro": u = eps (x - origin); "fixed": u = 0
 
@@ -61,12 +65,18 @@ def cell_sets(symmetry: str, controlled: Sequence[bool]) -> List[EdgeConstraint]
     return x_edges + y_edges
 
 
+def periodic_sets() -> List[EdgeConstraint]:
+    """A periodic cell: its corner vertex held against rigid translation."""
+    return [EdgeConstraint("corner", 0, "fixed"), EdgeConstraint("corner", 1, "fixed")]
+
+
 def resolve(lm, cell, sets: Sequence[EdgeConstraint]) -> List[ResolvedSet]:
     """The edge constraint sets on the local mesh: their vertices and coefficients."""
     x0, y0 = cell.origin
     out = []
     for s in sets:
-        v = pin_vertex(lm, cell) if s.edge == "pin" else lm.edge_vertices[s.edge]
+        v = pin_vertex(lm, cell) if s.edge == "pin" else corner_vertex(lm, cell) \
+            if s.edge == "corner" else lm.edge_vertices[s.edge]
         v = np.asarray(v, dtype=np.int64)
         coeff = np.zeros((len(v), 3))
         if s.kind == "macro":
@@ -94,9 +104,22 @@ def pin_vertex(lm, cell) -> np.ndarray:
     chosen identically on every rank (by its number in the serial mesh)."""
     y0 = 0.5 * (cell.ymin + cell.ymax)
     v = lm.edge_vertices["right"]
-    v = v[lm.vertex_owned[v]]
+    return _nearest_everywhere(lm, v, np.abs(lm.coords[v, 1] - y0))
+
+
+def corner_vertex(lm, cell) -> np.ndarray:
+    """Every local copy of the vertex at the lower left corner (xmin, ymin)."""
+    v = np.arange(len(lm.coords))
+    return _nearest_everywhere(lm, v, np.hypot(lm.coords[:, 0] - cell.xmin,
+                                               lm.coords[:, 1] - cell.ymin))
+
+
+def _nearest_everywhere(lm, v: np.ndarray, dist: np.ndarray) -> np.ndarray:
+    """Every local copy of the vertex of `v` with the smallest `dist` over all ranks."""
+    own = lm.vertex_owned[v]
+    v, dist = v[own], dist[own]
     if len(v):
-        d = np.abs(lm.coords[v, 1] - y0)
+        d = dist
         i = int(np.argmin(d))
         best = (float(d[i]), int(lm.vertex_source[v[i]]))
     else:

@@ -22,7 +22,7 @@ class DamageOperator:
         """cells: indices of the local triangles that can crack; Gc, ell per such cell."""
         self.cells = np.asarray(cells, dtype=np.int64)
         self.model = model
-        x = lm.coords[lm.tri[self.cells]]
+        x = lm.cell_coords(lm.tri[self.cells])
         self.area, dN = p1_gradients(x)
         self.Kg = np.einsum("nia,nja->nij", dN, dN) * self.area[:, None, None]  # int grad.grad
         self.M = self.area[:, None, None] * _MASS                                 # int N N

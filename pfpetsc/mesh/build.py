@@ -9,9 +9,10 @@ import numpy as np
 from petsc4py import PETSc
 
 from .cell import GEOMETRIES
-from .cohesive import split_interfaces
+from .cohesive import check_cohesive, split_interfaces
 from .meshdata import MeshData, MeshError
 from .ordering import renumber_split_mesh
+from .periodic import identify
 from .plex import LocalMesh, distribute
 
 
@@ -30,12 +31,42 @@ class _Generated:
 
 def _user_mesh(gp, mp) -> MeshData:
     from .gmsh_reader import read_msh
-    return read_msh(gp.msh)
+    md = read_msh(gp.msh)
+    md.periodic = gp.symmetry == "periodic"
+    return md
+
+
+def rve_packing(gp):
+    """The packing of an rve geometry: the explicit list, or the random packing of (n_fibers,
+    vf) or (vf, cell); shifted by `shift`, then tiled `tile` x `tile` (MeshError naming the
+    keys if the request cannot be met)."""
+    from .packing import PackingError, from_list, pack, shift, tile
+    try:
+        if gp.fibers:
+            p = from_list(gp.fibers, gp.cell, min_gap=gp.min_gap)
+        else:
+            size = {"n_fibers": gp.n_fibers} if gp.n_fibers > 0 else {"cell": gp.cell}
+            p = pack(vf=gp.vf, radius=gp.radius, radius_std=gp.radius_std,
+                     min_gap=gp.min_gap, seed=gp.seed, **size)
+        if any(gp.shift):
+            p = shift(p, *gp.shift)
+        if gp.tile > 1:
+            p = tile(p, gp.tile)
+    except PackingError as e:
+        raise MeshError(f"geometry (kind = \"rve\"): {e}") from None
+    return p
+
+
+def _rve(gp, mp) -> MeshData:
+    from .rve_mesher import mesh_packing
+    md = mesh_packing(rve_packing(gp), mp.h_fine, mp.h_coarse, mp.h_interface, mp.grading)
+    md.periodic = True
+    return md
 
 
 # geometry.kind -> (geometry parameters, mesh parameters) -> the serial mesh (rank 0)
 GENERATORS = {"single_fiber": _Generated("single_fiber"), "two_fibers": _Generated("two_fibers"),
-              "msh": _user_mesh}
+              "rve": _rve, "msh": _user_mesh}
 
 
 def generate(gp, mp) -> MeshData:
@@ -66,22 +97,28 @@ def distribute_mesh(md: MeshData | None, comm=PETSc.COMM_WORLD) -> LocalMesh:
     locality, mesh/ordering.py), build the plex, distribute, check (collective; `md` is
     only read on rank 0)."""
     mcomm = comm.tompi4py()
-    sm = None
+    sm = per = None
     err = ""
     if comm.getRank() == 0:
         try:
             sm = renumber_split_mesh(split_interfaces(md))
+            if md.periodic:
+                check_cohesive(sm.points, sm.triangles, sm.cohesive, sm.cohesive_neg_cell,
+                               sm.cohesive_pos_cell)
+                sm, per = identify(sm, md.bounds)
         except MeshError as e:
             err = str(e)
     err = mcomm.bcast(err, root=0)
     if err:
         raise MeshError(err)
     meta = mcomm.bcast((md.materials, [tuple(map(float, f)) for f in md.fibers],
-                        md.fiber_materials(), tuple(map(float, md.bounds)))
+                        md.fiber_materials(), tuple(map(float, md.bounds)),
+                        None if per is None else per.period)
                        if comm.getRank() == 0 else None, root=0)
-    materials, fibers, fiber_materials, bounds = meta
-    lm = distribute(sm, materials, fibers, bounds, comm)
+    materials, fibers, fiber_materials, bounds, period = meta
+    lm = distribute(sm, materials, fibers, bounds, comm, period=period)
     lm.fiber_materials = list(fiber_materials)
+    lm.periodicity = per
     return lm
 
 
@@ -94,14 +131,15 @@ def mesh_summary(lm: LocalMesh, dof_counts: dict | None = None) -> dict:
     cells = {}
     for i, name in enumerate(lm.materials):
         cells[name] = comm.allreduce(int(np.sum(lm.tri_material == i)))
-    x = lm.coords
     if len(lm.tri):
-        e = np.concatenate([np.linalg.norm(x[lm.tri[:, j]] - x[lm.tri[:, (j + 1) % 3]], axis=1)
+        x = lm.cell_coords(lm.tri)
+        e = np.concatenate([np.linalg.norm(x[:, j] - x[:, (j + 1) % 3], axis=1)
                             for j in range(3)])
         hmin, hmax = float(e.min()), float(e.max())
     else:
         hmin, hmax = np.inf, 0.0
-    ilen = float(np.linalg.norm(x[lm.coh[:, 1]] - x[lm.coh[:, 0]], axis=1).sum()) if len(lm.coh) else 0.0
+    xc = lm.cell_coords(lm.coh)
+    ilen = float(np.linalg.norm(xc[:, 1] - xc[:, 0], axis=1).sum()) if len(lm.coh) else 0.0
     out = {
         "vertices": nverts,
         "cells": cells,

@@ -27,7 +27,8 @@ class Fiber:
 @dataclass(frozen=True)
 class Cell:
     """The modelled rectangle [xmin, xmax] x [ymin, ymax]; `symmetry` says which part of the
-    whole cell it is ("quarter": the upper right quarter, "half": the upper half, "full")."""
+    whole cell it is ("quarter": the upper right quarter, "half": the upper half, "full"), or
+    that it is a periodic cell ("periodic": opposite edges identified, mesh/periodic.py)."""
 
     xmin: float
     xmax: float
@@ -39,6 +40,10 @@ class Cell:
     def origin(self) -> Tuple[float, float]:
         """Centre of the whole cell (a symmetry point of a quarter or half cell): the macro
         strain moves a point x by eps (x - origin)."""
+        if self.symmetry == "periodic":
+            # the corner held against translation: eps_xx (xmax - x0) is the jump of u_x
+            # across the cell
+            return self.xmin, self.ymin
         x0 = self.xmin if self.symmetry == "quarter" else 0.5 * (self.xmin + self.xmax)
         y0 = self.ymin if self.symmetry in ("quarter", "half") else 0.5 * (self.ymin + self.ymax)
         return x0, y0

@@ -61,6 +61,10 @@ class MeshData:
         Outer edges "left", "right", "bottom", "top" (x = xmin, x = xmax,
         y = ymin, y = ymax).
     bounds : (xmin, xmax, ymin, ymax)
+    periodic : bool
+        Opposite edges match node by node and are identified (mesh/periodic.py).
+    fiber_ids : list of int or None
+        RVEs: the fiber of the packing each entry of ``fibers`` is an image of.
     h_fine, h_coarse : float or None
         Requested sizes for generated meshes; None for user meshes (use
         ``edge_lengths()`` for the actual ones).
@@ -79,6 +83,10 @@ class MeshData:
     h_fine: Optional[float] = None
     h_coarse: Optional[float] = None
     source: str = field(default="", compare=False)
+    # a periodic cell (opposite edges matched node by node; mesh/periodic.py) and, for
+    # generated RVEs, the packing's fiber id of each entry of `fibers` (its images)
+    periodic: bool = False
+    fiber_ids: Optional[List[int]] = None
 
     # ---------------------------------------------------------------- sizes
     @property

@@ -16,6 +16,7 @@ from petsc4py import PETSc
 from .cohesive import SplitMesh, check_cohesive
 from .edges import EDGE_NAMES
 from .meshdata import MeshError
+from .periodic import minimum_image
 
 # PT-Scotch 7 (PETSc's only graph partitioner on Debian) partitions with several threads
 # and then gives a different partition on every run (measured: same mesh, 2 ranks, 5 runs,
@@ -159,6 +160,22 @@ class LocalMesh:
     fiber_materials: list = field(default_factory=list)  # the bulk material of each fiber
     bounds: tuple = ()
     serial: SplitMesh | None = None  # rank 0 keeps the split serial mesh for output
+    # periodic cells (mesh/periodic.py): the lattice periods (Lx, Ly), None otherwise; rank 0
+    # also keeps how the full split mesh maps onto the identified one (output)
+    period: tuple | None = None
+    periodicity: object = None
+
+    def cell_coords(self, conn: np.ndarray) -> np.ndarray:
+        """(n, k, 2) vertex coordinates of cells (n, k): on a periodic cell unwrapped about
+        each cell's first vertex by the minimum image (a cell across the seam is whole)."""
+        x = self.coords[conn]
+        if self.period is None or not len(x):
+            return x
+        return x[:, :1] + minimum_image(x - x[:, :1], self.period)
+
+    def min_image(self, d: np.ndarray) -> np.ndarray:
+        """Difference vectors as the shortest lattice translate (identity if not periodic)."""
+        return d if self.period is None else minimum_image(d, self.period)
 
     @property
     def comm(self):
@@ -183,7 +200,7 @@ def _label_values(dm, name: str, points: np.ndarray, default=-1) -> np.ndarray:
 
 
 def localize(dm: PETSc.DMPlex, sm: SplitMesh | None, source: np.ndarray,
-             materials, fibers, bounds) -> LocalMesh:
+             materials, fibers, bounds, period=None) -> LocalMesh:
     """Flatten the local part of the distributed plex into numpy arrays (once, at set-up)."""
     cs, ce = dm.getHeightStratum(0)
     vs, ve = dm.getDepthStratum(0)
@@ -209,7 +226,8 @@ def localize(dm: PETSc.DMPlex, sm: SplitMesh | None, source: np.ndarray,
     coords = xl[off] if nv else np.zeros((0, 2))
     # Orient triangles CCW (closure order follows cone orientation).
     if len(tri):
-        x = coords[tri]
+        x = coords[tri] if period is None else \
+            coords[tri][:, :1] + minimum_image(coords[tri] - coords[tri][:, :1], period)
         area2 = ((x[:, 1, 0] - x[:, 0, 0]) * (x[:, 2, 1] - x[:, 0, 1])
                  - (x[:, 2, 0] - x[:, 0, 0]) * (x[:, 1, 1] - x[:, 0, 1]))
         flip = area2 < 0
@@ -246,7 +264,7 @@ def localize(dm: PETSc.DMPlex, sm: SplitMesh | None, source: np.ndarray,
         tri_source=src_cells[tri_cells - cs],
         coh=coh, coh_fiber=fib[coh_cells - cs], coh_source=src_cells[coh_cells - cs] - M_serial,
         edge_vertices=edge_vertices, materials=list(materials), fibers=list(fibers),
-        bounds=tuple(bounds), serial=sm)
+        bounds=tuple(bounds), serial=sm, period=None if period is None else tuple(period))
     check_local(lm, _side_neighbours(dm, coh_cells, tri_cells))
     return lm
 
@@ -283,7 +301,7 @@ def check_local(lm: LocalMesh, sides: np.ndarray) -> None:
     """
     msg = ""
     if len(lm.coh):
-        x = lm.coords[lm.coh]
+        x = lm.cell_coords(lm.coh)
         scale = max(np.ptp(lm.coords, axis=0).max(), 1e-300)
         gap = np.maximum(np.linalg.norm(x[:, 0] - x[:, 2], axis=1),
                          np.linalg.norm(x[:, 1] - x[:, 3], axis=1))
@@ -296,8 +314,8 @@ def check_local(lm: LocalMesh, sides: np.ndarray) -> None:
         mid = 0.5 * (x[:, 0] + x[:, 1])
         for side, sign, name in ((0, -1.0, "negative"), (1, 1.0, "positive")):
             has = sides[:, side] >= 0
-            cen = lm.coords[lm.tri[sides[has, side]]].mean(axis=1)
-            s = sign * np.einsum("ij,ij->i", nrm[has], cen - mid[has])
+            cen = lm.cell_coords(lm.tri[sides[has, side]]).mean(axis=1)
+            s = sign * np.einsum("ij,ij->i", nrm[has], lm.min_image(cen - mid[has]))
             if not msg and np.any(s <= 0):
                 k = np.nonzero(has)[0][int(np.argmin(s))]
                 msg = (f"cohesive cell at ({x[k, 0, 0]:.6g}, {x[k, 0, 1]:.6g}): its normal does "
@@ -314,11 +332,14 @@ def check_local(lm: LocalMesh, sides: np.ndarray) -> None:
 
 
 def distribute(sm: SplitMesh | None, materials, fibers, bounds,
-               comm=PETSc.COMM_WORLD, partitioner: str | None = None) -> LocalMesh:
+               comm=PETSc.COMM_WORLD, partitioner: str | None = None,
+               period=None) -> LocalMesh:
     """Build on rank 0, check, distribute (overlap 0) and flatten the local part."""
     rank = comm.getRank()
     err = ""
-    if rank == 0 and sm is not None:
+    # a periodic mesh is checked before its edges are identified (mesh/build.py): on the
+    # torus the vertex coordinates of cells across the seam are not their positions
+    if rank == 0 and sm is not None and period is None:
         try:
             check_cohesive(sm.points, sm.triangles, sm.cohesive,
                            sm.cohesive_neg_cell, sm.cohesive_pos_cell)
@@ -351,4 +372,4 @@ def distribute(sm: SplitMesh | None, materials, fibers, bounds,
             source = src0
     else:
         source = src0
-    return localize(dm, sm, source, materials, fibers, bounds)
+    return localize(dm, sm, source, materials, fibers, bounds, period)

@@ -194,10 +194,29 @@ def _write_mesh_datasets(h5, sm, materials, fibers) -> None:
 
 
 def _serial_mesh(lm):
+    """The mesh the files show (rank 0): the split serial mesh, or for a periodic cell the
+    full one, every seam cell at its place (mesh/periodic.py)."""
+    per = getattr(lm, "periodicity", None)
+    if per is not None:
+        return per.full
     sm = lm.serial
     if sm is None:
         raise OutputError("rank 0 has no serial mesh (LocalMesh.serial is None)")
     return sm
+
+
+def _unfold(lm, name: str, values: np.ndarray, macro) -> np.ndarray:
+    """Rank 0: a gathered vertex field of a periodic cell on every point of the full mesh;
+    the displacement of a point a lattice vector a away from its vertex is u + H a (H the
+    macro displacement gradient [[exx, 0], [gxy, eyy]])."""
+    per = getattr(lm, "periodicity", None)
+    if per is None:
+        return values
+    out = values[per.master]
+    if name == "displacement" and macro is not None:
+        exx, eyy, gxy = map(float, macro)
+        out = out + per.shift @ np.array([[exx, 0.0], [gxy, eyy]]).T
+    return out
 
 
 # ------------------------------------------------------------------------------ the mesh
@@ -215,6 +234,7 @@ def write_mesh(lm, path_prefix) -> dict:
     def work():
         import h5py
         sm = _serial_mesh(lm)
+        n_points = len(sm.points)
         with h5py.File(h5_path, "w") as h5:
             _write_mesh_datasets(h5, sm, lm.materials, lm.fibers)
         root, domain = _new_document()
@@ -269,6 +289,7 @@ class FieldWriter:
                 self._reopen(int(resume))
                 return
             sm = _serial_mesh(lm)
+            self.n_points = len(sm.points)
             with h5py.File(self.h5_path, "w") as h5:
                 _write_mesh_datasets(h5, sm, lm.materials, lm.fibers)
                 h5.create_group("steps")
@@ -277,6 +298,8 @@ class FieldWriter:
         _run_on_root(self.comm, work)
         if resume is not None:
             self._count = int(resume)
+            if lm.comm.Get_rank() == 0:
+                self.n_points = len(_serial_mesh(lm).points)
 
     def _reopen(self, keep: int) -> None:
         """Rank 0: rebuild the step list from the HDF5 file, dropping steps >= keep."""
@@ -335,9 +358,11 @@ class FieldWriter:
     # -------------------------------------------------------------------------------------
     def write(self, time: float, vertex_fields: dict | None = None,
               cell_fields: dict | None = None, interface_fields: dict | None = None,
-              attrs: dict | None = None) -> int:
+              attrs: dict | None = None, macro=None) -> int:
         """Collective: append one time step; returns its index. `attrs` (rank 0's values)
-        become HDF5 attributes of the step group (e.g. step number, event names)."""
+        become HDF5 attributes of the step group (e.g. step number, event names). `macro`:
+        the macro strain (exx, eyy, gxy) of a periodic cell, for its displacement on the
+        full mesh."""
         if self._closed:
             raise OutputError("FieldWriter.write after close()")
         groups = {"vertex": dict(vertex_fields or {}), "cell": dict(cell_fields or {}),
@@ -350,6 +375,8 @@ class FieldWriter:
             for name in sorted(groups[kind]):
                 g = gathers[kind](self.lm, np.asarray(groups[kind][name]))
                 if g is not None:
+                    if kind == "vertex":
+                        g = _unfold(self.lm, name, g, macro)
                     data[kind][name] = _prepare(g)
         step = self._count
 

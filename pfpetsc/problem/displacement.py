@@ -43,7 +43,7 @@ def interface_law(lm, ip, points: np.ndarray) -> InterfaceLaw:
     if len(lm.fibers):
         fib = np.repeat(np.clip(lm.coh_fiber, 0, len(lm.fibers) - 1), 2)
         c = np.array([f[:2] for f in lm.fibers])[fib]
-        rel = np.asarray(points, dtype=float).reshape(n, 2) - c
+        rel = lm.min_image(np.asarray(points, dtype=float).reshape(n, 2) - c)
         if ip.tough_side != "none":
             sel = {"left": rel[:, 0] < 0, "right": rel[:, 0] > 0,
                    "bottom": rel[:, 1] < 0, "top": rel[:, 1] > 0}[ip.tough_side]
@@ -65,6 +65,11 @@ def _scaled(value: float, factor: np.ndarray):
     """value * factor per point, or the scalar value itself where every factor is 1 (the
     scenes without a strength perturbation keep exactly their scalar strengths)."""
     return value if np.all(factor == 1.0) else value * factor
+
+
+# free macro strain components of a periodic cell (DisplacementProblem._solve_mixed)
+MACRO_RTOL = 1e-8
+MACRO_MAX_PASSES = 20
 
 
 class DisplacementProblem:
@@ -103,6 +108,12 @@ class DisplacementProblem:
         self.x = self.V.global_vec()
         self.A = self.V.matrix()
         self.load = 0.0
+        # periodic cell: the macro strain components the loading leaves free are unknowns
+        # with zero homogenized stress (`_solve_mixed`); their current values
+        self.periodic = lm.period is not None
+        self.free = ~loading.controlled if self.periodic else np.zeros(3, dtype=bool)
+        self.free_strain = np.zeros(3)
+        self.macro_passes = 0
         self._scale = self.V.global_vec()
         self.solver = NewtonSolver(comm, self, self.A, prefix="u_",
                                    near_null=self._rigid_modes())
@@ -146,11 +157,76 @@ class DisplacementProblem:
     def set_load(self, load: float) -> None:
         """Boundary values of the macro strain at `load`."""
         self.load = float(load)
-        self.constraints.apply(self.u, self.loading.macro_strain(self.load))
+        self._apply_macro()
+
+    def macro_strain(self) -> np.ndarray:
+        """(eps_xx, eps_yy, gamma_xy) now: the loading's, and on a periodic cell the current
+        values of the free components."""
+        e = self.loading.macro_strain(self.load)
+        return np.where(self.free, self.free_strain, e)
+
+    def _apply_macro(self) -> None:
+        eps = self.macro_strain()
+        self.bulk.macro[:] = eps
+        self.constraints.apply(self.u, eps)
 
     def solve(self) -> int:
-        """u-solve at the current load, damage and interface state, iterating the contact
-        active set to a fixed point (SolverError if either does not converge)."""
+        """u-solve at the current load, damage and interface state (SolverError if it does
+        not converge); on a periodic cell with free macro strain components, also those."""
+        if np.any(self.free):
+            return self._solve_mixed()
+        return self._solve_contact()
+
+    def _solve_mixed(self) -> int:
+        """Newton on the free macro strain components e_f of a periodic cell, the condensed
+        form of the bordered system [K, K_ue; K_eu, K_ee]: each pass solves u at fixed e_f,
+        then e_f -= S^-1 Sigma_f with the exact condensed tangent S = dSigma_f/de_f at that
+        u (two more solves with the u-tangent). Linear elastic states take one correction;
+        the loop ends when Sigma_f <= MACRO_RTOL |Sigma|."""
+        its = self._solve_contact()
+        free = np.flatnonzero(self.free)
+        for _ in range(MACRO_MAX_PASSES):
+            s = self.homogenized_stress()
+            if np.linalg.norm(s[free]) <= MACRO_RTOL * np.linalg.norm(s):
+                return its
+            self.macro_passes += 1
+            S = self._condensed_tangent()[np.ix_(free, free)]
+            self.free_strain[free] -= np.linalg.solve(S, s[free])
+            self._apply_macro()
+            its += self._solve_contact()
+        raise SolverError("macro strain (free components of a periodic cell)", "max passes",
+                          f"{MACRO_MAX_PASSES} passes, homogenized stress on the free "
+                          f"components {self.homogenized_stress()[free]}")
+
+    def _condensed_tangent(self) -> np.ndarray:
+        """(3, 3) dSigma/de along the equilibrium path: (t + dSigma/du du/de) / area with
+        K du/de = -f (f, t: BulkOperator.macro_sensitivity at the current u)."""
+        f, t = self.bulk.macro_sensitivity(self.u, self.d)
+        mc = self.comm.tompi4py()
+        t = mc.allreduce(t)
+        du = self.V.local_vec()
+        b, y = self.V.global_vec(), self.V.global_vec()
+        out = np.zeros((3, 3))
+        for k in np.flatnonzero(self.free):
+            self._rloc.setArray(f[:, k])
+            b.zeroEntries()
+            self.V.dm.localToGlobal(self._rloc, b, addv=PETSc.InsertMode.ADD_VALUES)
+            b.scale(-1.0)
+            self.solver.tangent_solve(self.x, b, y)
+            du.zeroEntries()
+            self.V.to_local(y, du)
+            rate = mc.allreduce(self.bulk.stress_integral_rate(self.u, self.d, du.getArray()))
+            out[:, k] = t[:, k] + rate
+        return out / self.constraints.area
+
+    def homogenized_stress(self) -> np.ndarray:
+        """(sxx, syy, sxy) of a periodic cell: the volume average of the stress (equal to
+        the quantity conjugate to the macro strain at equilibrium)."""
+        part = self.bulk.stress_integral(self.u, self.d)
+        return self.comm.tompi4py().allreduce(part) / self.constraints.area
+
+    def _solve_contact(self) -> int:
+        """u-solve iterating the contact active set to a fixed point."""
         its = 0
         mc = self.comm.tompi4py()
         for _ in range(self.max_contact_passes):
@@ -206,7 +282,10 @@ class DisplacementProblem:
     # results ------------------------------------------------------------------------------
     def average_stress(self) -> np.ndarray:
         """(sxx, syy, sxy): the average stress conjugate to the macro strain, from the
-        reactions at the constrained dofs (zero on the components the loading leaves free)."""
+        reactions at the constrained dofs (zero on the components the loading leaves free);
+        on a periodic cell the volume average (free components: zero to MACRO_RTOL)."""
+        if self.periodic:
+            return self.homogenized_stress()
         part = self.constraints.conjugate(self.internal_forces())
         return self.loading.conjugate_stress(self.comm.tompi4py().allreduce(part))
 
@@ -223,13 +302,17 @@ class DisplacementProblem:
     def boundary_state(self) -> tuple[np.ndarray, np.ndarray]:
         """(reactions, displacements) at the local constrained dofs; local reactions hold
         each local cell once, so sum over ranks of reaction * displacement increments is
-        the external work increment."""
+        the external work increment. A periodic cell: (this rank's stress integral, the
+        macro strain), whose product is the work area Sigma : de."""
+        if self.periodic:
+            return self.bulk.stress_integral(self.u, self.d), self.macro_strain()
         c = self.constrained
         return self.internal_forces()[c], self.u[c].copy()
 
     def strains(self) -> tuple[float, float]:
-        """(eps_xx, eps_yy) of the macro strain (eps_yy = 0 when it is free)."""
-        e = self.loading.macro_strain(self.load)
+        """(eps_xx, eps_yy) of the macro strain (eps_yy = 0 when it is free, except on a
+        periodic cell, where it is the solved value)."""
+        e = self.macro_strain()
         return float(e[0]), float(e[1])
 
     def broken_fraction(self) -> float:
@@ -242,7 +325,8 @@ class DisplacementProblem:
         free dofs (constrained dofs are not in the global vector)."""
         vecs = []
         x = self.lm.coords
-        for mode in range(3):
+        # a periodic cell has no rotation mode (it is not periodic)
+        for mode in range(2 if self.periodic else 3):
             loc = self.V.local_vec()
             a = loc.getArray()
             m = self.V.vertex_mask

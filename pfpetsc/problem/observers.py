@@ -56,7 +56,7 @@ def field_payload(sim) -> dict:
     # the broken fraction of its two points (0, 0.5, 1) and the means of the others
     iface = {"broken": d.broken.mean(axis=1), "tn": points["tn"].mean(axis=1),
              "tt": points["tt"].mean(axis=1), "gn": gn.mean(axis=1), "gt": gt.mean(axis=1)}
-    return {"vertex": vf, "interface": iface, "points": points}
+    return {"vertex": vf, "interface": iface, "points": points, "macro": d.macro_strain()}
 
 
 class Observer:
@@ -180,7 +180,7 @@ class FieldsObserver(SnapshotObserver):
         self.fw.write(rec.row["strain_x"], vertex_fields=p["vertex"],
                       interface_fields=p["interface"] if self.fw.has_interface else None,
                       attrs={"step": rec.step, "stress_x": rec.row["stress_x"],
-                             "events": ",".join(events)})
+                             "events": ",".join(events)}, macro=p["macro"])
 
     def tag(self, run, rec, events):
         if self.fw is not None:

@@ -2,8 +2,8 @@
 damage sub-problems, the staggered solver, and the state of the fields.
 
 The state of the fields is one list, `STATE`: the displacement u, the damage d and its
-history field, the broken and closed flags of every interface point, the load and the
-energy dissipated by broken points. `save`/`restore` keep it in memory on each rank (a
+history field, the broken and closed flags of every interface point, the load, the
+energy dissipated by broken points and the free macro strains of a periodic cell. `save`/`restore` keep it in memory on each rank (a
 retried step), `snapshot`/`load_snapshot` gather it to rank 0 in the mesh's natural
 numbering (a checkpoint: a restart may use another number of ranks).
 """
@@ -13,7 +13,7 @@ import numpy as np
 from mpi4py import MPI
 from petsc4py import PETSc
 
-from ..fem.constraints import cell_sets, resolve
+from ..fem.constraints import cell_sets, periodic_sets, resolve
 from ..mesh.build import build_mesh
 from ..mesh.cell import geometry_of
 from ..solvers.staggered import AlternateMinimisation
@@ -23,16 +23,18 @@ from .energy import EnergyLedger
 from .events import InterfacePoints
 from .loading import Loading
 
-STATE = ("u", "d", "history", "broken", "closed", "load", "dissipated")
+STATE = ("u", "d", "history", "broken", "closed", "load", "dissipated", "free_strain")
 
 
 def cell_setup(lm, params):
     """(geometry, loading, displacement constraint sets) of a scene's cell on `lm`."""
     geometry = geometry_of(lm.bounds, [(*f[:3], m) for f, m in
                                        zip(lm.fibers, lm.fiber_materials)],
-                           params.geometry.symmetry)
+                           "periodic" if lm.period is not None else params.geometry.symmetry)
     loading = Loading.from_params(params.loading)
-    sets = resolve(lm, geometry.cell, cell_sets(geometry.cell.symmetry, loading.controlled))
+    symmetry = geometry.cell.symmetry
+    sets = resolve(lm, geometry.cell, periodic_sets() if symmetry == "periodic"
+                   else cell_sets(symmetry, loading.controlled))
     return geometry, loading, sets
 
 
@@ -55,7 +57,7 @@ class Simulation:
         """In-memory copy of the state (this rank's part), for a retry."""
         d = self.disp
         s = {"u": d.x.copy(), "broken": d.broken.copy(), "closed": d.closed.copy(),
-             "load": d.load, "dissipated": d.dissipated}
+             "load": d.load, "dissipated": d.dissipated, "free_strain": d.free_strain.copy()}
         if self.dmg is not None:
             s.update(d=self.dmg.x.copy(), history=self.dmg.history.copy())
         return s
@@ -66,6 +68,7 @@ class Simulation:
         d.broken[:] = s["broken"]
         d.closed[:] = s["closed"]
         d.dissipated = s["dissipated"]
+        d.free_strain[:] = s["free_strain"]
         d.set_load(s["load"])
         d._to_local(d.x)
         if self.dmg is not None:
@@ -88,6 +91,7 @@ class Simulation:
             out["history"] = gather_cell_field(lm, hist)
         mc = self.comm.tompi4py()
         scalars = {"load": d.load, "dissipated": mc.allreduce(d.dissipated)}
+        out["free_strain"] = d.free_strain.copy()
         return None if mc.Get_rank() else {"arrays": out, "scalars": scalars}
 
     def load_snapshot(self, snap: dict | None) -> None:
@@ -97,6 +101,8 @@ class Simulation:
         a, sc = snap["arrays"], snap["scalars"]
         d, lm = self.disp, self.lm
         vs = lm.vertex_source
+        # checkpoints from before periodic cells have no free strains (they had none)
+        d.free_strain[:] = np.asarray(a.get("free_strain", np.zeros(3)), dtype=float)
         d.set_load(float(sc["load"]))
         m = d.V.vertex_mask
         d.u[d.V.vdof[m]] = np.asarray(a["u"])[vs[m]]
@@ -139,6 +145,7 @@ class Simulation:
         d0 = self.disp.load * self.half_cell
         if d0 != 0.0 and delta != 0.0:
             self.disp.x.scale(delta / d0)
+            self.disp.free_strain *= delta / d0
         self.disp.set_load(load)
         return self.stag.solve()
 
@@ -194,8 +201,8 @@ class Simulation:
         lm = self.lm
         pts = self.disp.coh.points.reshape(-1, 2)
         fib = np.repeat(np.clip(lm.coh_fiber, 0, max(len(lm.fibers) - 1, 0)), 2)
-        rel = pts - np.array([f[:2] for f in lm.fibers])[fib] if len(lm.fibers) and len(pts) \
-            else pts
+        rel = lm.min_image(pts - np.array([f[:2] for f in lm.fibers])[fib]) \
+            if len(lm.fibers) and len(pts) else pts
         ang = np.degrees(np.arctan2(rel[:, 1], rel[:, 0]))
         # in (-180, 180]: a point on the left pole reads 180 whatever the sign of the
         # round-off in its y (a mesh node on a symmetry line sits at y = +-1e-17)
@@ -223,11 +230,17 @@ class Simulation:
             return None
         D = self.dmg.D
         v = np.flatnonzero(D.vertex_mask)
-        c = np.array([f[:3] for f in self.lm.fibers])
         x = self.lm.coords[v]
-        dist = np.hypot(x[:, None, 0] - c[None, :, 0], x[:, None, 1] - c[None, :, 1]) - c[None, :, 2]
+        best = np.full(len(v), np.inf)
+        near = np.zeros(len(v), dtype=np.int64)
+        # one fiber at a time (set-up only): an RVE has hundreds, a (vertices x fibers)
+        # array would not fit
+        for k, f in enumerate(self.lm.fibers):
+            dist = np.linalg.norm(self.lm.min_image(x - np.array(f[:2])), axis=1) - f[2]
+            closer = dist < best
+            best[closer], near[closer] = dist[closer], k
         fiber = np.full(D.nlocal_dofs, -1, dtype=np.int64)
-        fiber[D.vdof[v, 0]] = np.argmin(dist, axis=1)
+        fiber[D.vdof[v, 0]] = near
         return fiber
 
     def fiber_damage(self) -> np.ndarray | None:

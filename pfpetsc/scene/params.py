@@ -28,6 +28,14 @@ class GeometryParams:
     angle: float
     radius2: float
     offset_x: float
+    vf: float
+    n_fibers: int
+    radius_std: float
+    min_gap: float
+    seed: int
+    fibers: list
+    tile: int
+    shift: list
     msh: str
 
 

@@ -28,7 +28,8 @@ class Key:
 
     kind: "float" (int accepted, stored as float; bool rejected; must be
     finite), "int" (bool and float rejected), "bool", "str", "enum" (a str
-    from ``choices``).  ``check`` returns None when the (type-correct) value
+    from ``choices``), "pair" (a list of two finite numbers), "triples" (a
+    list of lists of three finite numbers).  ``check`` returns None when the (type-correct) value
     is allowed, otherwise the text after "must", e.g. "be > 0".  ``allowed``
     is the human-readable range, for docs and messages.
     """
@@ -81,8 +82,8 @@ def _section(*keys: Key) -> Dict[str, Key]:
 
 
 # --------------------------------------------------------------------------
-GEOMETRY_KINDS = ("single_fiber", "two_fibers", "msh")
-SYMMETRIES = ("quarter", "half", "full")
+GEOMETRY_KINDS = ("single_fiber", "two_fibers", "rve", "msh")
+SYMMETRIES = ("quarter", "half", "full", "periodic")
 TOUGH_SIDES = ("none", "left", "right", "top", "bottom")
 
 TOP_KEYS = _section(
@@ -94,15 +95,17 @@ TOP_KEYS = _section(
 SECTIONS: Dict[str, Dict[str, Key]] = {
     "geometry": _section(
         Key("kind", "enum", "single_fiber", "Cell type: a generated single-fiber cell, a "
-            "generated two-fiber cell, or the user's gmsh file.", choices=GEOMETRY_KINDS),
+            "generated two-fiber cell, a periodic random multi-fiber RVE, or the user's gmsh "
+            "file.", choices=GEOMETRY_KINDS),
         Key("radius", "float", 0.0125, "Fiber radius (of fiber 0 for two_fibers).", "mm",
             check=POSITIVE, allowed="> 0, < cell/2"),
         Key("cell", "float", 0.2, "Side of the square cell.", "mm", check=POSITIVE,
             allowed="> 0"),
         Key("symmetry", "enum", DERIVED, "Part of the cell modelled: quarter = [0, cell/2]^2, "
-            "half = upper half (y >= 0), full = whole cell.  two_fibers and msh need "
-            '"full".  Default: "quarter" for single_fiber, "full" otherwise.',
-            choices=SYMMETRIES),
+            "half = upper half (y >= 0), full = whole cell; periodic = a periodic cell "
+            "(opposite edges matched node by node, periodic boundary conditions).  two_fibers "
+            'needs "full", rve "periodic", msh "full" or "periodic".  Default: "quarter" for '
+            'single_fiber, "periodic" for rve, "full" otherwise.', choices=SYMMETRIES),
         Key("distance", "float", 0.02645, "two_fibers: centre-to-centre distance "
             "(the paper uses 2.116R, 2.6R and 3R).", "mm", check=POSITIVE,
             allowed="> radius + radius2; both fibers strictly inside the cell"),
@@ -113,6 +116,26 @@ SECTIONS: Dict[str, Dict[str, Key]] = {
         Key("offset_x", "float", 0.0, "single_fiber: shift of the fiber's centre along x "
             "(the load axis) from the cell centre; symmetry \"half\" or \"full\" only.", "mm",
             check=lambda v: None, allowed="|offset_x| + radius < cell/2; 0 with \"quarter\""),
+        Key("vf", "float", 0.55, "rve: fiber volume fraction; with n_fibers > 0 it sets the "
+            "cell side, otherwise the number of fibers in the cell.", "-",
+            check=_open(0.0, 0.9069, "vf"), allowed="0 < vf < 0.9069 (reachable: see docs)"),
+        Key("n_fibers", "int", 0, "rve: number of fibers; 0 = from vf and cell.",
+            check=_ge(0), allowed="integer >= 0"),
+        Key("radius_std", "float", 0.0, "rve: standard deviation of the fiber radii (normal, "
+            "truncated at +-3 sigma).", "mm", check=NON_NEGATIVE,
+            allowed=">= 0, < radius/3"),
+        Key("min_gap", "float", DERIVED, "rve: smallest distance between fiber surfaces "
+            "(default 0.1 radius: centre distance 1.05 (r_i + r_j), Melro et al. 2008).",
+            "mm", check=NON_NEGATIVE, allowed=">= 0"),
+        Key("seed", "int", 0, "rve: seed of the random packing (the same packing on every "
+            "machine and rank count).", check=_ge(0), allowed="integer >= 0"),
+        Key("fibers", "triples", [], "rve: an explicit list [[x, y, R], ...] in [0, cell)^2 "
+            "instead of a random packing ([] = random).", "mm",
+            allowed="non-overlapping fibers that keep min_gap"),
+        Key("tile", "int", 1, "rve: repeat the cell k x k.", check=_ge(1),
+            allowed="integer >= 1"),
+        Key("shift", "pair", [0.0, 0.0], "rve: move the periodic window by [dx, dy] (the "
+            "same microstructure).", "mm", allowed="[dx, dy], finite"),
         Key("msh", "str", "", 'kind = "msh": path of a gmsh .msh file.  Relative paths '
             "resolve against the scene file's folder (for --set: against the current "
             'directory); stored absolute.  "" = none.', allowed="an existing file"),
@@ -258,10 +281,13 @@ KIND_ONLY_KEYS = {
     "radius2": ("two_fibers",),
     "msh": ("msh",),
     "offset_x": ("single_fiber",),
+    "vf": ("rve",), "n_fibers": ("rve",), "radius_std": ("rve",), "min_gap": ("rve",),
+    "seed": ("rve",), "fibers": ("rve",), "tile": ("rve",), "shift": ("rve",),
 }
 
 SECTION_DOCS = {
-    "geometry": "The cell: generated single fiber, generated two fibers, or a gmsh file.",
+    "geometry": "The cell: generated single fiber, generated two fibers, a periodic RVE, "
+                "or a gmsh file.",
     "mesh": "Element sizes of generated meshes (ignored for kind = \"msh\").",
     "materials": "Named bulk materials.",
     "interface": "Fiber-matrix cohesive interface (bilinear, mixed mode).",
@@ -286,7 +312,10 @@ def derived_default(dotted: str, data: Dict[str, Any]):
     """Value of a DERIVED default, from the already validated ``data``."""
     geo, mesh = data["geometry"], data["mesh"]
     if dotted == "geometry.symmetry":
-        return "quarter" if geo.get("kind") == "single_fiber" else "full"
+        return {"single_fiber": "quarter", "rve": "periodic"}.get(geo.get("kind"), "full")
+    if dotted == "geometry.min_gap":
+        r = geo.get("radius")
+        return None if r is None else 0.1 * r
     if dotted == "geometry.radius2":
         return geo.get("radius")
     if dotted == "mesh.h_interface":

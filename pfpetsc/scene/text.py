@@ -64,6 +64,8 @@ def toml_value(v: Any) -> str:
         return repr(v)
     if isinstance(v, int):
         return repr(v)
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(toml_value(x) for x in v) + "]"
     raise TypeError(f"cannot write {v!r} as a TOML value")
 
 

@@ -38,6 +38,16 @@ def _check_value(dotted: str, key: S.Key, v: Any, problems: List[str]) -> Tuple[
     elif kind == "bool":
         if not isinstance(v, bool):
             return bad("must be true or false")
+    elif kind in ("pair", "triples"):
+        rows = [v] if kind == "pair" else v
+        width = 2 if kind == "pair" else 3
+        if not isinstance(v, list) or not all(
+                isinstance(r, list) and len(r) == width and all(
+                    isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+                    for x in r) for r in rows):
+            return bad(f"must be {key.allowed if kind == 'pair' else 'a list of [x, y, R]'}"
+                       " (finite numbers)")
+        v = [float(x) for x in v] if kind == "pair" else [[float(x) for x in r] for r in v]
     elif kind in ("str", "enum"):
         if not isinstance(v, str):
             return bad(f"must be one of {key.allowed}" if kind == "enum" else "must be a string")
@@ -242,9 +252,11 @@ def _cross_check(data, bad: Set[str], given: Set[str], problems: List[str],
 def _check_geometry(g, mesh, kind, ok, given, problems, warnings) -> None:
     if kind == "single_fiber":
         _check_single_fiber(g, ok, problems)
-    if kind in ("two_fibers", "msh") and ok("geometry.symmetry") and g["symmetry"] != "full":
+    need = {"two_fibers": ("full",), "msh": ("full", "periodic"), "rve": ("periodic",),
+            "single_fiber": ("quarter", "half", "full")}.get(kind, ())
+    if need and ok("geometry.symmetry") and g["symmetry"] not in need:
         problems.append(f"geometry.symmetry = {fmt(g['symmetry'])}: kind = \"{kind}\" needs "
-                        f"symmetry = \"full\"")
+                        f"symmetry = {' or '.join(chr(34) + n + chr(34) for n in need)}")
     if kind == "two_fibers":
         _check_two_fibers(g, mesh, ok, problems, warnings)
     if kind == "msh" and ok("geometry.msh"):
@@ -335,7 +347,7 @@ def _check_mesh(data, kind, ok, problems, warnings) -> None:
         _check_mesh_size(data, kind, problems, warnings)
     # The phase field needs a few elements across l where cracks run; a
     # user mesh (kind = "msh") has its own sizes, the mesh layer checks those.
-    if kind in ("single_fiber", "two_fibers") and ok("mesh.h_fine"):
+    if kind in ("single_fiber", "two_fibers", "rve") and ok("mesh.h_fine"):
         for name, m in data["materials"].items():
             if m["fracture"] and ok(f"materials.{name}.l", f"materials.{name}.fracture") \
                     and hf > 0.5 * m["l"] * (1.0 + 1e-9):

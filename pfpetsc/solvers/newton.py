@@ -179,6 +179,20 @@ class NewtonSolver:
                               f"{reason_name(PETSc.KSP.ConvergedReason, ksp_reason)}")
         return its
 
+    def tangent_solve(self, x: PETSc.Vec, b: PETSc.Vec, y: PETSc.Vec) -> None:
+        """y = J(x)^-1 b with the SNES's own KSP (and its current preconditioner) on the
+        Jacobian re-assembled at x; SolverError unless the KSP converged."""
+        self.problem.jacobian(x, self.A)
+        ksp = self.snes.getKSP()
+        y.zeroEntries()
+        ksp.solve(b, y)
+        reason = ksp.getConvergedReason()
+        self.stats["linear"] += ksp.getIterationNumber()
+        if reason <= 0:
+            raise SolverError("displacement tangent (KSP u_)",
+                              reason_name(PETSc.KSP.ConvergedReason, reason),
+                              f"after {ksp.getIterationNumber()} iterations")
+
     def _residual_converged(self) -> bool:
         rtol, atol = self.snes.getTolerances()[:2]
         hist = self.snes.getConvergenceHistory()[0]
