@@ -113,12 +113,14 @@ def distribute_mesh(md: MeshData | None, comm=PETSc.COMM_WORLD) -> LocalMesh:
         raise MeshError(err)
     meta = mcomm.bcast((md.materials, [tuple(map(float, f)) for f in md.fibers],
                         md.fiber_materials(), tuple(map(float, md.bounds)),
-                        None if per is None else per.period)
+                        None if per is None else per.period, md.packing_stats, md.fiber_ids)
                        if comm.getRank() == 0 else None, root=0)
-    materials, fibers, fiber_materials, bounds, period = meta
+    materials, fibers, fiber_materials, bounds, period, packing, fiber_ids = meta
     lm = distribute(sm, materials, fibers, bounds, comm, period=period)
     lm.fiber_materials = list(fiber_materials)
     lm.periodicity = per
+    lm.packing_stats = packing
+    lm.fiber_ids = fiber_ids
     return lm
 
 
@@ -150,6 +152,8 @@ def mesh_summary(lm: LocalMesh, dof_counts: dict | None = None) -> dict:
         "ranks": comm.Get_size(),
         "fibers": [[float(v) for v in f[:3]] for f in lm.fibers],
     }
+    if lm.packing_stats is not None:
+        out["packing"] = lm.packing_stats
     if dof_counts is not None:
         out["dofs"] = dof_counts
     return out

@@ -87,6 +87,7 @@ class MeshData:
     # generated RVEs, the packing's fiber id of each entry of `fibers` (its images)
     periodic: bool = False
     fiber_ids: Optional[List[int]] = None
+    packing_stats: Optional[dict] = field(default=None, compare=False)
 
     # ---------------------------------------------------------------- sizes
     @property

@@ -164,6 +164,8 @@ class LocalMesh:
     # also keeps how the full split mesh maps onto the identified one (output)
     period: tuple | None = None
     periodicity: object = None
+    packing_stats: dict | None = None   # RVEs: the packing's statistics (mesh summary)
+    fiber_ids: list | None = None       # RVEs: the packing's fiber of each entry of `fibers`
 
     def cell_coords(self, conn: np.ndarray) -> np.ndarray:
         """(n, k, 2) vertex coordinates of cells (n, k): on a periodic cell unwrapped about

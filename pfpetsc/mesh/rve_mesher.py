@@ -61,7 +61,25 @@ def mesh_packing(packing: Packing, h_fine: float, h_coarse: float, h_interface=N
         md = mesh_from_gmsh_model(fibers=fibers or None, h_fine=float(h_fine),
                                   h_coarse=float(h_coarse), source="generated RVE mesh")
     md.fiber_ids = list(ids)
+    md.packing_stats = packing_report(packing, md)
     return md
+
+
+def packing_report(packing: Packing, md: MeshData) -> dict:
+    """What `pfpetsc mesh` reports of a packing: the Vf of the disks and of the meshed
+    (polygonal) fibers, the nearest-neighbour surface gaps, and Ripley's K against complete
+    spatial randomness as L(r) - r = sqrt(K / pi) - r at 8 radii (0 for CSR, negative at
+    short range for a hard-core pattern)."""
+    from .packing_stats import stats
+    s = stats(packing, n_r=8)
+    fib = md.cell_material != md.materials.index("matrix")
+    L = packing.cell
+    out = {"n_fibers": s["n"], "cell": s["cell"], "vf": s["vf"],
+           "vf_mesh": float(md.areas()[fib].sum() / L ** 2), "min_gap": s["min_gap"],
+           "nn_gap": s["nn_gap"]}
+    out["ripley"] = {"r": [float(v) for v in s["r"]],
+                     "L_minus_r": [float(v) for v in s["L_minus_r"]]}
+    return out
 
 
 def _endpoints(gmsh, c: int):

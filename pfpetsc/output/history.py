@@ -4,7 +4,8 @@ from __future__ import annotations
 import csv
 import os
 
-COLUMNS = ["step", "delta_x", "strain_x", "stress_x", "strain_y", "stress_y",
+COLUMNS = ["step", "delta_x", "strain_x", "stress_x", "strain_y", "stress_y", "strain_xy",
+           "stress_xy",
            "energy_elastic", "energy_interface_stored", "energy_bulk_fracture",
            "energy_interface_dissipated", "external_work", "energy_balance_error",
            "step_balance_error", "unstable", "staggered", "newton", "linear", "damage_its",

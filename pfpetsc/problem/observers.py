@@ -149,6 +149,38 @@ class InterfaceObserver(SnapshotObserver):
         self.w.close()
 
 
+class FibersObserver(SnapshotObserver):
+    """fibers.csv of an RVE (a packing's fibers, their images pooled): broken fraction and
+    debonded arcs of every fiber at the written steps (output/fibers_csv.py)."""
+
+    def on_start(self, run):
+        super().on_start(run)
+        from ..output.fibers_csv import FibersWriter
+        from ..output.xdmf import OutputError
+        ids = run.sim.lm.fiber_ids
+        self.w = None
+        if ids is None:
+            return
+        err = ""
+        with phase("output"):
+            try:
+                self.w = FibersWriter(os.path.join(run.out_dir, "fibers.csv"), ids, run.rank,
+                                      resume_step=run.state.step if run.restart else None)
+            except (ValueError, OSError) as e:
+                err = str(e)
+        err = run.comm.tompi4py().bcast(err, root=0)
+        if err:
+            raise OutputError(err)
+
+    def write(self, run, rec, events):
+        if self.w is not None:
+            self.w.write(rec.step, rec.row, rec.points, events)
+
+    def on_end(self, run):
+        if self.w is not None:
+            self.w.close()
+
+
 class FieldsObserver(SnapshotObserver):
     """mesh.xdmf/h5 (materials and regions, once) and, with output.fields, the field series
     fields.xdmf, fields_interface.xdmf, fields.h5 (each step carries step, stress_x and
@@ -300,5 +332,6 @@ def _deg(a):
 
 def standard_observers(verbosity: int = 1) -> list:
     """The outputs of every run, in the order they must end."""
-    return [HistoryObserver(), InterfaceObserver(), FieldsObserver(), CheckpointObserver(),
-            SummaryObserver(), ProgressObserver(verbosity), OptionsObserver(verbosity)]
+    return [HistoryObserver(), InterfaceObserver(), FibersObserver(), FieldsObserver(),
+            CheckpointObserver(), SummaryObserver(), ProgressObserver(verbosity),
+            OptionsObserver(verbosity)]

@@ -145,11 +145,12 @@ class Run:
     def _record(self, stats) -> StepRecord:
         """The accepted step's record (stats None: the restored state of a restart)."""
         sim, st = self.sim, self.state
-        sx, sy = sim.disp.average_stresses()
-        ex, ey = sim.disp.strains()
+        sx, sy, sxy = (float(v) for v in sim.disp.average_stress())
+        ex, ey, gxy = (float(v) for v in sim.disp.macro_strain())
         en = sim.energies()
         row = {"step": st.step, "delta_x": st.load * sim.half_cell, "strain_x": ex,
-               "stress_x": sx, "strain_y": ey, "stress_y": sy,
+               "stress_x": sx, "strain_y": ey, "stress_y": sy, "strain_xy": gxy,
+               "stress_xy": sxy,
                "energy_elastic": en["elastic"],
                "energy_interface_stored": en["interface_stored"],
                "energy_bulk_fracture": en["bulk_fracture"],

@@ -48,6 +48,15 @@ def build_summary(run) -> dict:
     out = {"scene": run.params.echo(), "ranks": sim.comm.getSize(),
            "dofs": run.mesh_summary["dofs"], "wall_time_s": round(run.wall_time(), 3)}
     out.update(results_summary(st.results, st.step, [f[:3] for f in sim.lm.fibers]))
+    ids = sim.lm.fiber_ids
+    if ids is not None:
+        # an RVE: each entry of "fibers" is an image of the packing's fiber packing_fiber;
+        # the fibers whose interface broke in the onset step
+        for entry in out["fibers"]:
+            entry["packing_fiber"] = int(ids[entry["index"]])
+        on = st.results.events.get("onset")
+        out["onset_fibers"] = sorted({e["packing_fiber"] for e in out["fibers"]
+                                      if on is not None and e["onset_step"] == on})
     out.update({
         "stop_reason": st.stop_reason, "completed": st.completed,
         "energies": {k: v for k, v in sim.energies().items() if k != "accounted"},
