@@ -287,8 +287,9 @@ def test_scenes_lists_the_builtins(tmp_path):
     res = run_cli(["scenes"], tmp_path)
     assert res.returncode == 0 and res.stderr == ""
     lines = res.stdout.strip().splitlines()
-    assert [ln.split()[0] for ln in lines] == ["single-fiber", "single-fiber-at1", "single-fiber-half",
-                                              "two-fibers"]
+    assert [ln.split()[0] for ln in lines] == ["rve-500", "rve-biaxial", "rve-shear",
+                                              "rve-tension", "single-fiber", "single-fiber-at1",
+                                              "single-fiber-half", "two-fibers"]
     assert all(len(ln.split()) > 2 for ln in lines)       # name and description
     assert list(tmp_path.iterdir()) == []
 
@@ -333,8 +334,8 @@ def fakes(monkeypatch):
             raise MeshError("the mesh generator says no")
         return 0
 
-    def make_report(out_dir):
-        calls.append(("report", out_dir))
+    def make_report(out_dir, tile=1):
+        calls.append(("report", out_dir) if tile == 1 else ("report", out_dir, tile))
         return 0
 
     module("pfpetsc.problem.run", "run_scene", run_scene)

@@ -30,7 +30,7 @@ def law_of(sets, centre=(0.0, 0.0), angles_deg=None):
     a = np.radians(np.asarray(angles_deg, float))
     pts = np.column_stack([centre[0] + R * np.cos(a), centre[1] + R * np.sin(a)])
     lm = SimpleNamespace(fibers=[(centre[0], centre[1], R)],
-                         coh_fiber=np.zeros(len(pts) // 2, dtype=int))
+                         coh_fiber=np.zeros(len(pts) // 2, dtype=int), min_image=lambda d: d)
     return ip, interface_law(lm, ip, pts)
 
 
@@ -86,7 +86,8 @@ def test_points_of_each_fiber_about_its_own_centre():
                                                      "interface.weak_spot_factor=0.8"])).interface
     c2 = (0.02, 0.01)
     pts = np.array([[R, 0.0], [-R, 0.0], [c2[0] + R, c2[1]], [c2[0], c2[1] + R]])
-    lm = SimpleNamespace(fibers=[(0.0, 0.0, R), (c2[0], c2[1], R)], coh_fiber=np.array([0, 1]))
+    lm = SimpleNamespace(fibers=[(0.0, 0.0, R), (c2[0], c2[1], R)], coh_fiber=np.array([0, 1]),
+                         min_image=lambda d: d)
     law = interface_law(lm, ip, pts)
     assert np.allclose(law.sigma_c, [60.0, 75.0, 60.0, 75.0])
 

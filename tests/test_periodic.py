@@ -272,3 +272,25 @@ def test_bad_rve_input_is_one_line_and_exit_2(tmp_path, sets, says):
     errors = [ln for ln in r.stderr.splitlines() if ln.startswith("pfpetsc: error")]
     assert len(errors) == 1 and re.search(says, errors[0]), r.stderr
     assert "Traceback" not in r.stderr
+
+
+def test_a_shifted_window_of_the_same_mesh_has_the_same_stiffness():
+    """The periodic window moved by (dx, dy) over the same torus mesh (every vertex moved
+    and wrapped back into the cell): other cells are now the seam cells, with other lattice
+    shifts, and the response must not change. Matched meshes, so to round-off."""
+    from pfpetsc.mesh.ordering import renumber_split_mesh
+    from pfpetsc.mesh.plex import distribute
+    md = small_mesh(n=4, vf=0.35, h=0.0015)
+    p = params(BONDED)
+    C0 = stiffness(local_mesh(md, PETSc.COMM_SELF), p, comm=PETSc.COMM_SELF)
+    ident, per = identify(renumber_split_mesh(split_interfaces(md)), md.bounds)
+    L = np.array(per.period)
+    for shift in ((0.31, 0.0), (0.0, 0.47), (0.23, 0.71)):
+        s = np.array(shift) * L
+        moved = dataclasses.replace(ident, points=np.mod(ident.points + s, L))
+        fibers = [(*np.mod(np.array(f[:2]) + s, L), f[2]) for f in md.fibers]
+        lm = distribute(moved, md.materials, fibers, md.bounds, PETSc.COMM_SELF,
+                        period=per.period)
+        lm.fiber_materials = md.fiber_materials()
+        C = stiffness(lm, p, comm=PETSc.COMM_SELF)
+        assert np.abs(C - C0).max() <= 1e-8 * np.abs(C0).max(), shift

@@ -17,12 +17,16 @@ from pfpetsc.scene import builtin_names, load_scene
 from pfpetsc.scene.params import Params
 
 COARSE = ["mesh.h_fine=0.004", "mesh.h_coarse=0.02", "output.checkpoint_every=1000"]
+# the RVEs: 4 fibers, a mesh that resolves them (R = 3.5 um)
+RVE = ["geometry.n_fibers=4", "geometry.vf=0.4", "mesh.h_fine=0.001", "mesh.h_coarse=0.002",
+       "loading.initial_step=2e-3", "loading.max_step=2e-3", "output.checkpoint_every=1000"]
 
 
 @pytest.fixture(scope="module", params=builtin_names())
 def run_dir(request, tmp_path_factory):
     out = str(tmp_path_factory.mktemp(request.param) / "run")
-    p = Params.from_scene(load_scene(request.param, COARSE))
+    p = Params.from_scene(load_scene(request.param,
+                                     RVE if request.param.startswith("rve") else COARSE))
     assert run_scene(p, out, verbosity=0, comm=PETSc.COMM_SELF,
                      extra_observers=[PlotsObserver()]) == 0
     return out

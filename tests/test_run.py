@@ -297,3 +297,20 @@ def test_debond_arc_centre_and_unfolded_kink_point():
     p.broken = np.abs(ang) > 150.0
     semi, centre = debond_arc(p, 0)
     assert semi == pytest.approx(25.0) and centre == pytest.approx(180.0)
+
+
+def test_a_fiber_whose_first_broken_point_shares_its_node_with_an_intact_one():
+    """Two points at every node (one per neighbouring cohesive cell): one of them broken is
+    a fiber's onset with a debond of zero width there (not yet a whole angle)."""
+    from pfpetsc.problem.events import EventDetector, InterfacePoints, debond_arc
+    ang = np.repeat(np.arange(-170.0, 180.0, 20.0), 2)
+    broken = np.zeros(len(ang), bool)
+    broken[2 * 4] = True                      # one of the two points at -90 degrees
+    p = InterfacePoints(angle=ang, broken=broken, fiber=np.zeros(len(ang), int),
+                        damage=np.zeros(len(ang)))
+    assert debond_arc(p) is None
+    det = EventDetector(1)
+    det.update({"step": 1, "strain_x": 1e-3, "stress_x": 1.0, "broken_new": 1,
+                "max_damage": 0.0}, p)
+    f = det.r.fibers[0]
+    assert f.onset_step == 1 and f.debond_angle_deg == 0.0 and f.debond_centre_deg == -90.0

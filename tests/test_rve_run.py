@@ -136,3 +136,14 @@ def test_fibers_csv_lists_every_fiber_at_every_written_step(runs):
     assert any(float(r["broken_fraction"]) > 0 and int(r["arcs"]) >= 1 for r in last)
     for r in last:
         assert (int(r["arcs"]) == 0) == (float(r["broken_fraction"]) == 0)
+
+
+@pytest.mark.mpi
+def test_report_draws_the_tiled_cell(runs):
+    if MPI.COMM_WORLD.Get_rank():
+        return
+    from pfpetsc.post.report import make_plots
+    made = make_plots(runs["world"], tile=2)
+    tiled = [p for p in made if p.endswith("_2x2.png")]
+    assert any(p.endswith("damage_end_2x2.png") for p in tiled)
+    assert all(os.path.getsize(p) > 10_000 for p in tiled)

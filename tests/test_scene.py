@@ -14,7 +14,8 @@ from pfpetsc.scene import (Scene, SceneError, builtin_names, list_scenes, load_s
 from pfpetsc.scene import schema
 
 ROOT = Path(__file__).resolve().parent.parent
-BUILTINS = ["single-fiber", "single-fiber-at1", "single-fiber-half", "two-fibers"]
+BUILTINS = ["rve-500", "rve-biaxial", "rve-shear", "rve-tension", "single-fiber",
+            "single-fiber-at1", "single-fiber-half", "two-fibers"]
 
 # The key names scripts rely on (the scene schema of the brief), per section.
 REQUIRED_KEYS = {
@@ -27,7 +28,7 @@ REQUIRED_KEYS = {
                   "tough_side", "tough_factor", "tough_strength_factor", "weak_spot_deg",
                   "weak_spot_factor"},
     "model": {"split", "damage", "irreversibility", "residual_stiffness"},
-    "loading": {"max_strain", "biaxial_ratio", "initial_step", "min_step", "max_step",
+    "loading": {"max_strain", "path", "biaxial_ratio", "initial_step", "min_step", "max_step",
                 "stop_drop", "onset_refine", "onset_tol"},
     "solver": {"staggered_max_it", "staggered_tol", "acceleration", "overrelax",
                "anderson_depth", "petsc"},
@@ -75,7 +76,7 @@ def problems_of(*args, **kw):
 
 
 # ------------------------------------------------------------------ built-ins
-def test_list_scenes_has_the_three_builtins():
+def test_list_scenes_has_the_builtins():
     rows = list_scenes()
     assert [n for n, _ in rows] == BUILTINS
     for name, desc in rows:

@@ -177,6 +177,9 @@ def build_parser() -> Tuple[_Parser, dict]:
                        allow_abbrev=False, epilog=epilog,
                        description="Re-make the plots and the summary of a run folder.")
     p.add_argument("dir", metavar="DIR", help="run folder (with summary.json/history.csv)")
+    p.add_argument("--tile", type=int, default=1, metavar="K",
+                   help="periodic cells: also draw the damage maps of the K x K tiling "
+                        "(damage_<event>_KxK.png)")
     subs["report"] = p
     subs["ffm"] = ffm_cmd.add_parser(sub, epilog)
     subs.update(study_cmd.add_parsers(sub, epilog))
@@ -352,11 +355,13 @@ def _cmd_report(args, petsc) -> int:
     if not ((d / "summary.json").is_file() or (d / "history.csv").is_file()):
         raise InputError(f"report {args.dir}: not a pfpetsc run folder (no summary.json or "
                          f"history.csv)")
+    if not 1 <= args.tile <= 8:
+        raise InputError(f"report --tile {args.tile}: allowed: an integer from 1 to 8")
     _init_petsc(None, petsc)
 
     def call():
         from pfpetsc.post.report import make_report
-        return make_report(d)
+        return make_report(d, tile=args.tile)
     return _numerics(call)
 
 

@@ -96,13 +96,16 @@ def identify(sm: SplitMesh, bounds) -> tuple[SplitMesh, Periodicity]:
         master[vs] = vm
     for _ in range(3):               # the top-right corner: top -> bottom-right -> left
         master = master[master]
+    x = sm.points[sm.triangles]
+    extent = x.max(axis=1) - x.min(axis=1)
+    if np.any(extent >= 0.5 * np.asarray(period)):
+        # the cells across the seam are found by the minimum image (LocalMesh.cell_coords)
+        raise MeshError("periodic cell: a triangle spans half the cell or more (the mesh is "
+                        "too coarse for the cell); refine it")
     keep = master == np.arange(n)
     new = np.cumsum(keep) - 1
     vmaster = new[master]
     tri = vmaster[sm.triangles]
-    if np.any((tri[:, 0] == tri[:, 1]) | (tri[:, 1] == tri[:, 2]) | (tri[:, 0] == tri[:, 2])):
-        raise MeshError("periodic cell: a triangle spans the whole cell (the mesh is too "
-                        "coarse for the cell)")
     shift = sm.points - sm.points[master]
     ident = dataclasses.replace(
         sm, points=sm.points[keep], triangles=tri, cohesive=vmaster[sm.cohesive],

@@ -3,7 +3,8 @@ interface is broken and where.
 
 A fiber cut by the cell edges has several images in the mesh (`LocalMesh.fiber_ids` maps
 each image to its fiber); their points are pooled, with polar angles about each image's
-own centre (the same for every image). Columns: step, strain_x, stress_x, events, fiber,
+own centre (the same for every image). Columns: step, strain and stress (the load parameter
+and its stress: strain_x, stress_x, or under loading.path = "shear" the shear pair), events, fiber,
 broken_fraction (of its interface points), arcs (the number of separate debonded arcs),
 arcs_deg (each arc as start:end in degrees, counter-clockwise from the load axis x,
 separated by ";"; "all" for a fully debonded fiber). Rank 0 writes; every rank calls.
@@ -16,7 +17,7 @@ import numpy as np
 
 from .history import kept_rows
 
-COLUMNS = ["step", "strain_x", "stress_x", "events", "fiber", "broken_fraction", "arcs",
+COLUMNS = ["step", "strain", "stress", "events", "fiber", "broken_fraction", "arcs",
            "arcs_deg"]
 
 
@@ -57,8 +58,9 @@ class FibersWriter:
             self.w.writerow([r[c] for c in COLUMNS])
         self.f.flush()
 
-    def write(self, step: int, row: dict, points, events) -> None:
-        """`points`: the run's InterfacePoints (every point on every rank)."""
+    def write(self, step: int, load: list, points, events) -> None:
+        """`load`: [strain, stress] of the step; `points`: the run's InterfacePoints (every
+        point on every rank)."""
         if self.f is None:
             return
         fib = self.ids[points.fiber]
@@ -66,7 +68,7 @@ class FibersWriter:
             mine = fib == i
             br = points.broken[mine]
             arcs = debond_arcs(points.angle[mine], br)
-            self.w.writerow([step, row["strain_x"], row["stress_x"], ",".join(events), i,
+            self.w.writerow([step, load[0], load[1], ",".join(events), i,
                              float(br.mean()) if br.size else 0.0,
                              len(arcs), _fmt(arcs)])
         self.f.flush()

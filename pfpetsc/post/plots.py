@@ -51,10 +51,22 @@ def place_labels(fig, labels) -> None:
         placed.append(_bbox(fig, ann))
 
 
+def _path(summary) -> str:
+    return ((summary.get("scene") or {}).get("loading") or {}).get("path", "tension")
+
+
+def _columns(summary):
+    """The load parameter's and its stress's history columns (problem/loading.py)."""
+    return ("strain_xy", "stress_xy") if _path(summary) == "shear" else ("strain_x", "stress_x")
+
+
 def _curve(rows, summary):
-    ex = np.concatenate([[0.0], [r["strain_x"] for r in rows]])
-    sx = np.concatenate([[0.0], [r["stress_x"] for r in rows]])
-    sy = np.concatenate([[0.0], [r["stress_y"] for r in rows]])
+    ce, cs = _columns(summary)
+    ex = np.concatenate([[0.0], [r[ce] for r in rows]])
+    sx = np.concatenate([[0.0], [r[cs] for r in rows]])
+    # the second stress drawn: sigma_y of a biaxial load (none under shear)
+    sy = np.concatenate([[0.0], [0.0 if _path(summary) == "shear" else r["stress_y"]
+                                 for r in rows]])
     ev = summary.get("events", {}) or {}
     # The located onset is a computed equilibrium (the intact interface at the onset load,
     # just before it breaks): put it on the curve, so the drop of the onset step shows.
@@ -99,7 +111,8 @@ def _marks(rows, summary, ev):
             marks.append(["peak", pk[0], pk[1], "^"])
     if "kink" in ev and ev["kink"] <= len(rows):
         r = rows[ev["kink"] - 1]
-        marks.append(["kink", r["strain_x"], r["stress_x"], "s"])
+        ce, cs = _columns(summary)
+        marks.append(["kink", r[ce], r[cs], "s"])
     return marks
 
 
@@ -109,7 +122,9 @@ def stress_strain_figure(rows: list[dict], summary: dict):
     ex, sx, sy, exs, sxs, ev = _curve(rows, summary)
     fig, ax = plt.subplots(figsize=(6.4, 4.8), dpi=120)
     emax = _stages(ax, ex, ev, summary)
-    ax.plot(exs, sxs, "-", color="k", lw=1.4, label=r"$\bar\sigma_x$")
+    shear = _path(summary) == "shear"
+    ax.plot(exs, sxs, "-", color="k", lw=1.4,
+            label=r"$\bar\sigma_{xy}$" if shear else r"$\bar\sigma_x$")
     if np.any(np.abs(sy) > 1e-9 * max(1.0, np.abs(sx).max())):
         ax.plot(ex, sy, "--", color="0.4", lw=1.0, label=r"$\bar\sigma_y$")
     labels = []
@@ -117,10 +132,11 @@ def stress_strain_figure(rows: list[dict], summary: dict):
         ax.plot([e], [s], m, ms=7, mfc="w", mec="C3", mew=1.5)
         labels.append(ax.annotate(f"{name}\n{s:.1f} MPa", (e, s), textcoords="offset points",
                                   xytext=OFFSETS[0], fontsize=8, annotation_clip=False))
-    ax.set_xlabel(r"average strain $\bar\varepsilon_x$")
+    ax.set_xlabel(r"average shear strain $\bar\gamma_{xy}$" if shear
+                  else r"average strain $\bar\varepsilon_x$")
     ax.set_ylabel("average stress [MPa]")
     td, tk = summary.get("debond_angle_deg"), summary.get("kink_angle_deg")
-    title = "transverse tension"
+    title = "transverse shear" if shear else "transverse tension"
     if td is not None:
         title += rf", $\theta_d$ = {td:.0f}°"
     if tk is not None:
@@ -154,14 +170,22 @@ def _chosen_steps(steps) -> dict:
     return chosen
 
 
-def damage_figure(xy, tri, seg, grp, fibers, names):
-    """The damage map of one written step (an h5py group) whose events are `names`."""
+def damage_figure(xy, tri, seg, grp, fibers, names, tile=None):
+    """The damage map of one written step (an h5py group) whose events are `names`;
+    `tile` = (k, H): of the k x k tiling of a periodic cell at macro gradient H."""
     plt = _mpl()
     import matplotlib.tri as mtri
     from matplotlib.ticker import MaxNLocator
     from mpl_toolkits.axes_grid1 import make_axes_locatable
     d = np.asarray(grp["vertex/damage"])
     disp = np.asarray(grp["vertex/displacement"])[:, :2]
+    br = None
+    if seg is not None and "broken" in grp.get("interface", {}):
+        br = np.asarray(grp["interface/broken"])
+        br = br.any(axis=1) if br.ndim == 2 else br > 0
+    if tile is not None:
+        xy, tri, seg, d, disp, br, fibers = _tiled(tile[0], tile[1], xy, tri, seg, d, disp,
+                                                    br, fibers)
     w, h = np.ptp(xy[:, 0]), np.ptp(xy[:, 1])
     fig, ax = plt.subplots(figsize=(5.6, 1.6 + 4.0 * min(1.0, h / w)), dpi=120)
     # deformed shape, displacement magnified so the debond opening is visible
@@ -173,9 +197,7 @@ def damage_figure(xy, tri, seg, grp, fibers, names):
     # a colorbar as tall as the map, whatever the cell's aspect
     cax = make_axes_locatable(ax).append_axes("right", size="4%", pad=0.08)
     fig.colorbar(tp, cax=cax, label="damage d")
-    if seg is not None and "broken" in grp.get("interface", {}):
-        br = np.asarray(grp["interface/broken"])
-        br = br.any(axis=1) if br.ndim == 2 else br > 0
+    if br is not None:
         for s in seg[br]:
             ax.plot(p[s, 0], p[s, 1], "-", color="#1f77b4", lw=2.0)
     for f in fibers:
@@ -197,8 +219,23 @@ def damage_figure(xy, tri, seg, grp, fibers, names):
     return fig
 
 
-def damage_maps(run_dir: str, summary: dict) -> list[str]:
-    """damage_<event>.png for every key event found in fields.h5."""
+def _tiled(k: int, H, xy, tri, seg, d, disp, broken, fibers):
+    """The k x k tiling of a periodic cell's mesh and fields: copy (a, b) is moved by the
+    lattice vector s = (a Lx, b Ly), its displacement by H s."""
+    L = np.ptp(xy, axis=0)
+    shifts = [np.array([a * L[0], b * L[1]]) for a in range(k) for b in range(k)]
+    n, m = len(xy), len(shifts)
+    return (np.concatenate([xy + s for s in shifts]),
+            np.concatenate([tri + i * n for i in range(m)]),
+            None if seg is None else np.concatenate([seg + i * n for i in range(m)]),
+            np.tile(d, m), np.concatenate([disp + H @ s for s in shifts]),
+            None if broken is None else np.tile(broken, m),
+            [(f[0] + s[0], f[1] + s[1], f[2]) for s in shifts for f in fibers])
+
+
+def damage_maps(run_dir: str, summary: dict, tile: int = 1, rows=None) -> list[str]:
+    """damage_<event>.png for every key event found in fields.h5; with tile = k > 1 (a
+    periodic cell) damage_<event>_kxk.png of its k x k tiling (`rows`: the history)."""
     import h5py
     h5p = os.path.join(run_dir, "fields.h5")
     if not os.path.isfile(h5p):
@@ -217,8 +254,16 @@ def damage_maps(run_dir: str, summary: dict) -> list[str]:
             if "damage" not in grp["vertex"]:
                 continue
             same = [e for e, kk in chosen.items() if kk == k]
-            fig = damage_figure(xy, tri, seg, grp, fibers, same)
-            path = os.path.join(run_dir, f"damage_{event}.png")
+            if tile > 1:
+                r = {int(x["step"]): x for x in rows or []}.get(int(grp.attrs.get("step", -1)))
+                if r is None:
+                    continue
+                H = np.array([[r["strain_x"], 0.0], [r.get("strain_xy") or 0.0, r["strain_y"]]])
+                fig = damage_figure(xy, tri, seg, grp, fibers, same, tile=(tile, H))
+                path = os.path.join(run_dir, f"damage_{event}_{tile}x{tile}.png")
+            else:
+                fig = damage_figure(xy, tri, seg, grp, fibers, same)
+                path = os.path.join(run_dir, f"damage_{event}.png")
             fig.savefig(path)
             plt.close(fig)
             written.append(path)

@@ -64,14 +64,14 @@ def interface_points(path, mirror=None) -> dict:
 
 
 def summary_from_history(rows: list[dict], points: dict | None = None,
-                         n_fibers: int = 1) -> dict:
+                         n_fibers: int = 1, columns=("strain_x", "stress_x")) -> dict:
     """The history-derived part of summary.json (for runs that did not finish), found by
     the run's own event detector; the angles come from `points` (interface.csv) at the
     steps it holds (the onset and kink steps are always written)."""
     from ..problem.events import EventDetector
     from ..problem.summary import results_summary
     points = points or {}
-    det = EventDetector(n_fibers)
+    det = EventDetector(n_fibers, columns=columns)
     for r in rows:
         det.update(dict(r, broken_new=r.get("broken_new") or 0,
                         max_damage=r.get("max_damage") or 0.0),
@@ -93,15 +93,31 @@ def _load(run_dir):
             return rows, json.load(f), False
     pts = interface_points(os.path.join(run_dir, "interface.csv"), _mirrors(run_dir))
     nfib = max((int(p.fiber.max()) + 1 for p in pts.values() if len(p.fiber)), default=1)
-    return rows, summary_from_history(rows, pts, nfib), True
+    from ..problem.loading import LOAD_COLUMNS
+    summary = summary_from_history(rows, pts, nfib, LOAD_COLUMNS[_load_path(run_dir)])
+    summary["scene"] = {"loading": {"path": _load_path(run_dir)}}
+    return rows, summary, True
 
 
-def make_plots(run_dir) -> list[str]:
+def _load_path(run_dir) -> str:
+    """loading.path of the run's scene.toml ("tension" when it cannot be read)."""
+    import tomllib
+    try:
+        with open(os.path.join(run_dir, "scene.toml"), "rb") as f:
+            path = tomllib.load(f)["loading"].get("path", "tension")
+    except (OSError, KeyError, tomllib.TOMLDecodeError):
+        return "tension"
+    return path if path in ("tension", "shear") else "tension"
+
+
+def make_plots(run_dir, tile: int = 1) -> list[str]:
     rows, summary, _ = _load(run_dir)
     out = []
     if rows:
         out.append(plots.stress_strain(rows, summary, os.path.join(run_dir, "stress_strain.png")))
     out += plots.damage_maps(run_dir, summary)
+    if tile > 1:
+        out += plots.damage_maps(run_dir, summary, tile=tile, rows=rows)
     return out
 
 
@@ -161,13 +177,13 @@ def report_text(summary: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def make_report(run_dir) -> int:
+def make_report(run_dir, tile: int = 1) -> int:
     run_dir = str(run_dir)
     rows, summary, rebuilt = _load(run_dir)
     if rebuilt:
         with open(os.path.join(run_dir, "summary.json"), "w") as fh:
             json.dump(summary, fh, indent=2, default=float)
-    made = make_plots(run_dir)
+    made = make_plots(run_dir, tile)
     text = report_text(summary)
     with open(os.path.join(run_dir, "report.md"), "w") as fh:
         fh.write(text)

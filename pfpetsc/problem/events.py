@@ -181,8 +181,11 @@ class EventDetector:
     row, onset_strain and onset_located) plus, where known, its `InterfacePoints` and the
     largest bulk damage in each fiber's part of the matrix."""
 
-    def __init__(self, n_fibers: int, results: Optional[Results] = None):
+    def __init__(self, n_fibers: int, results: Optional[Results] = None,
+                 columns=("strain_x", "stress_x")):
+        """`columns`: the row's load parameter and its stress (loading.LOAD_COLUMNS)."""
         self.r = results if results is not None else Results()
+        self.columns = tuple(columns)
         if not self.r.fibers:
             self.r.fibers = [FiberResult() for _ in range(n_fibers)]
 
@@ -194,7 +197,7 @@ class EventDetector:
         """The events this step establishes: [(name, step it refers to)], the peak of the
         step before first (it is known only now)."""
         r, step = self.r, int(row["step"])
-        ex, sx = row["strain_x"], row["stress_x"]
+        ex, sx = row[self.columns[0]], row[self.columns[1]]
         out = []
         pk = r.peak
         above_onset = r.onset is None or pk[0] > r.onset_stress()
@@ -234,9 +237,15 @@ class EventDetector:
         if points is None:
             return
         for i, f in enumerate(self.r.fibers):
-            if f.onset_step is None and np.any(points.broken[points.fiber == i]):
+            mine = points.fiber == i
+            if f.onset_step is None and np.any(points.broken[mine]):
                 f.onset_step = step
-                f.debond_angle_deg, f.debond_centre_deg = debond_arc(points, i)
+                arc = debond_arc(points, i)
+                if arc is None:
+                    # broken points only where a neighbour at the same node is intact: no
+                    # whole angle is debonded yet, an arc of zero width at the first of them
+                    arc = (0.0, _polar(points.angle[mine][points.broken[mine]][0]))
+                f.debond_angle_deg, f.debond_centre_deg = arc
             if f.kink_step is None and fiber_damage is not None and \
                     fiber_damage[i] >= KINK_DAMAGE:
                 f.kink_step, f.kink_angle_deg = step, kink_angle(points, i)

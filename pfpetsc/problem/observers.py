@@ -26,6 +26,7 @@ from ..output.history import HistoryWriter
 from ..output.interface_csv import InterfaceWriter
 from ..solvers.profiling import phase
 from .events import InterfacePoints
+from .loading import LOAD_COLUMNS
 
 
 @dataclass
@@ -174,7 +175,8 @@ class FibersObserver(SnapshotObserver):
 
     def write(self, run, rec, events):
         if self.w is not None:
-            self.w.write(rec.step, rec.row, rec.points, events)
+            self.w.write(rec.step, [rec.row[c] for c in LOAD_COLUMNS[run.params.loading.path]],
+                         rec.points, events)
 
     def on_end(self, run):
         if self.w is not None:
@@ -209,7 +211,9 @@ class FieldsObserver(SnapshotObserver):
             return
         p = rec.payload
         self.index[rec.step] = self.fw.n_steps
-        self.fw.write(rec.row["strain_x"], vertex_fields=p["vertex"],
+        # the time of a step is its load parameter (strain_x, or gamma_xy under shear)
+        self.fw.write(rec.row[LOAD_COLUMNS[run.params.loading.path][0]],
+                      vertex_fields=p["vertex"],
                       interface_fields=p["interface"] if self.fw.has_interface else None,
                       attrs={"step": rec.step, "stress_x": rec.row["stress_x"],
                              "events": ",".join(events)}, macro=p["macro"])
@@ -279,8 +283,9 @@ class ProgressObserver(Observer):
         wall = r["wall_time_s"]
         left = wall / max(run.state.load, 1e-300) * (run.params.loading.max_strain -
                                                      run.state.load)
-        self._say(run, f"step {rec.step:4d}  strain {r['strain_x']:.4e}  stress "
-                       f"{r['stress_x']:9.4f}  stag {r['staggered']:4d}  broken "
+        ex, sx = (r[c] for c in LOAD_COLUMNS[run.params.loading.path])
+        self._say(run, f"step {rec.step:4d}  strain {ex:.4e}  stress "
+                       f"{sx:9.4f}  stag {r['staggered']:4d}  broken "
                        f"{r['broken_fraction']:6.1%}  dmax {r['max_damage']:.3f}  t "
                        f"{wall:7.1f}s  left ~{left:6.0f}s"
                        + (f"  [{', '.join(events)}]" if events else ""))

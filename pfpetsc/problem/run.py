@@ -24,6 +24,7 @@ from ..solvers.profiling import phase, stage
 from ..solvers.stepping import StepController, Stepper, StopRun
 from ..solvers.strain_control import StrainControl
 from .events import EventDetector
+from .loading import LOAD_COLUMNS
 from .observers import StepRecord, field_payload, standard_observers
 from .simulation import Simulation
 from .state import RunState, StateError
@@ -61,7 +62,8 @@ class Run:
         dofs.setdefault("damage", 0)
         self.mesh_summary = mesh_summary(sim.lm, dofs)
         self.counts = serial_counts(sim.lm)
-        self.detector = EventDetector(len(sim.lm.fibers), self.state.results)
+        self.detector = EventDetector(len(sim.lm.fibers), self.state.results,
+                                      LOAD_COLUMNS[lp.path])
         self._ls_seen = {"shortened": 0, "extra_residuals": 0, "unresolved": 0}
 
     def _resume(self) -> str:
@@ -85,7 +87,8 @@ class Run:
         self.sim.ledger.reset(self.state.energy.work)
         self.controller.restore_state(self.state.controller)
         self.path.restore_state(self.state.path)
-        self.detector = EventDetector(len(self.sim.lm.fibers), self.state.results)
+        self.detector = EventDetector(len(self.sim.lm.fibers), self.state.results,
+                                      LOAD_COLUMNS[self.params.loading.path])
         return ""
 
     def execute(self) -> int:
@@ -137,7 +140,7 @@ class Run:
                 o.on_step(self, rec, now)
             self.last = rec
             peak, peak_strain = st.results.peak_of()
-            if peak > 0 and rec.row["stress_x"] < (1.0 - lp.stop_drop) * peak and \
+            if peak > 0 and rec.row[LOAD_COLUMNS[lp.path][1]] < (1.0 - lp.stop_drop) * peak and \
                     st.load > peak_strain:
                 st.stop_reason = "stress_drop"
                 return
@@ -162,7 +165,8 @@ class Run:
                "broken_fraction": sim.disp.broken_fraction(),
                "wall_time_s": round(st.wall_before + time.perf_counter() - self._t0, 3)}
         if stats is not None:
-            row.update(self._book(stats, en, sx, ex))
+            strain, stress = (row[c] for c in LOAD_COLUMNS[self.params.loading.path])
+            row.update(self._book(stats, en, stress, strain))
         return StepRecord(st.step, row, sim.interface_points(), sim.fiber_damage(),
                           field_payload(sim))
 

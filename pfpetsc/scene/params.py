@@ -87,6 +87,7 @@ class ModelParams:
 @dataclass(frozen=True)
 class LoadingParams:
     max_strain: float
+    path: str
     biaxial_ratio: float
     initial_step: float
     min_step: float

@@ -85,6 +85,7 @@ def _section(*keys: Key) -> Dict[str, Key]:
 GEOMETRY_KINDS = ("single_fiber", "two_fibers", "rve", "msh")
 SYMMETRIES = ("quarter", "half", "full", "periodic")
 TOUGH_SIDES = ("none", "left", "right", "top", "bottom")
+LOAD_PATHS = ("tension", "shear")
 
 TOP_KEYS = _section(
     Key("name", "str", DERIVED, "Scene name, free text (default: the file's stem or the "
@@ -203,8 +204,11 @@ SECTIONS: Dict[str, Dict[str, Key]] = {
             check=_half_open(0.0, 1.0, "k"), allowed="0 <= k < 1"),
     ),
     "loading": _section(
-        Key("max_strain", "float", 0.03, "End of the run: average strain in x.", "-",
-            check=POSITIVE, allowed="> 0"),
+        Key("max_strain", "float", 0.03, "End of the run: average strain in x (path = "
+            "\"shear\": the shear strain gamma_xy).", "-", check=POSITIVE, allowed="> 0"),
+        Key("path", "enum", "tension", "Macro strain path: tension = eps_xx is the load "
+            "(with biaxial_ratio); shear = gamma_xy is the load, sigma_xx = sigma_yy = 0 "
+            "(periodic cells, kind = \"rve\" or a periodic msh).", choices=LOAD_PATHS),
         Key("biaxial_ratio", "float", 0.0, "n in delta_y = n * delta_x on the top edge "
             "(0 = top edge free).", "-", check=lambda v: None,
             allowed="finite; outside [-1, 1] gives a warning"),

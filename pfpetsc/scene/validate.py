@@ -246,6 +246,11 @@ def _cross_check(data, bad: Set[str], given: Set[str], problems: List[str],
     _check_interface_elements(data["geometry"], data["mesh"], kind, ok, problems, warnings)
     _check_model(data["model"], ok, problems)
     _check_loading(data["loading"], ok, problems, warnings)
+    if ok("loading.path", "geometry.kind", "geometry.symmetry") and \
+            data["loading"]["path"] == "shear" and data["geometry"]["symmetry"] != "periodic":
+        problems.append(f"loading.path = \"shear\": needs a periodic cell (geometry.kind = "
+                        f"\"rve\", or a periodic msh); geometry.symmetry is "
+                        f"{fmt(data['geometry']['symmetry'])}")
     check_interface(data, kind, ok, warnings)
 
 
@@ -407,6 +412,9 @@ def _check_loading(load, ok, problems, warnings) -> None:
         problems.append(f"loading.max_step = {fmt(mx)}: must be >= loading.initial_step = "
                         f"{fmt(ini)}")
     n = load["biaxial_ratio"]
+    if ok("loading.path", "loading.biaxial_ratio") and load["path"] == "shear" and n != 0:
+        problems.append(f"loading.biaxial_ratio = {fmt(n)}: path = \"shear\" needs "
+                        "biaxial_ratio = 0 (sigma_xx = sigma_yy = 0)")
     if ok("loading.biaxial_ratio") and abs(n) > 1.0:
         warnings.append(f"loading.biaxial_ratio = {n:g} is outside the usual range [-1, 1]")
 
