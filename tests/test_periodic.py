@@ -294,3 +294,23 @@ def test_a_shifted_window_of_the_same_mesh_has_the_same_stiffness():
         lm.fiber_materials = md.fiber_materials()
         C = stiffness(lm, p, comm=PETSc.COMM_SELF)
         assert np.abs(C - C0).max() <= 1e-8 * np.abs(C0).max(), shift
+
+
+def test_a_periodic_user_mesh_runs_as_the_generated_cell(tmp_path):
+    """A periodic .msh (here the generator's own file) given as geometry.kind = "msh" with
+    symmetry = "periodic" is the same cell: the same unknowns and the same response."""
+    from pfpetsc.mesh.build import build_mesh
+    path = tmp_path / "cell.msh"
+    md = mesh_packing(small_packing(), 0.0012, 0.0024, msh_path=path)
+    md.periodic = True
+    p = params(BONDED)
+    user = params(dict(BONDED, **{"geometry.kind": "msh", "geometry.msh": str(path),
+                                  "geometry.symmetry": "periodic"}))
+    a = local_mesh(md, PETSc.COMM_SELF)
+    b = build_mesh(user.geometry, user.mesh, PETSc.COMM_SELF)
+    assert b.period == pytest.approx(a.period, rel=1e-12)
+    sa = stress_at(a, p, (1e-3, 0, 0), (True, False, False), comm=PETSc.COMM_SELF)
+    sb = stress_at(b, user, (1e-3, 0, 0), (True, False, False), comm=PETSc.COMM_SELF)
+    assert sa.V.global_size == sb.V.global_size
+    assert np.allclose(sb.homogenized_stress(), sa.homogenized_stress(), rtol=1e-8,
+                       atol=1e-8 * abs(sa.homogenized_stress()[0]))
