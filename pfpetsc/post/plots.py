@@ -137,6 +137,10 @@ def stress_strain_figure(rows: list[dict], summary: dict):
     ax.set_ylabel("average stress [MPa]")
     td, tk = summary.get("debond_angle_deg"), summary.get("kink_angle_deg")
     title = "transverse shear" if shear else "transverse tension"
+    if ((summary.get("scene") or {}).get("geometry") or {}).get("symmetry") == "periodic":
+        # an RVE: fiber 0 is one of many, its angles say nothing of the cell
+        td = tk = None
+        title = "periodic RVE, " + title
     if td is not None:
         title += rf", $\theta_d$ = {td:.0f}°"
     if tk is not None:
