@@ -28,7 +28,7 @@ REQUIRED_KEYS = {
                   "tough_side", "tough_factor", "tough_strength_factor", "weak_spot_deg",
                   "weak_spot_factor"},
     "model": {"split", "damage", "irreversibility", "residual_stiffness"},
-    "loading": {"max_strain", "path", "biaxial_ratio", "initial_step", "min_step", "max_step",
+    "loading": {"max_strain", "control", "path", "biaxial_ratio", "initial_step", "min_step", "max_step",
                 "stop_drop", "onset_refine", "onset_tol"},
     "solver": {"staggered_max_it", "staggered_tol", "acceleration", "overrelax",
                "anderson_depth", "petsc"},

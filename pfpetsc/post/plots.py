@@ -81,6 +81,10 @@ def _curve(rows, summary):
 
 
 def _stages(ax, ex, ev, summary):
+    if len(ex) > 1 and np.any(np.diff(ex) < 0):
+        # a traced path (loading.control = "dissipation"): the strain goes back and forth,
+        # stages are not strain intervals; the marks show the events
+        return float(np.max(ex))
     emax = ex[-1] if len(ex) else 1.0
     on_e = summary.get("onset_strain")
     bounds, names = [0.0], ["elastic"]

@@ -255,7 +255,12 @@ class DisplacementProblem:
     def _update_interface(self) -> int:
         if not self.breakable or len(self.broken) == 0:
             return self.comm.tompi4py().allreduce(0)
-        new = (~self.broken) & (self.criterion() >= 1.0)
+        return self.break_points((~self.broken) & (self.criterion() >= 1.0))
+
+    def break_points(self, new: np.ndarray) -> int:
+        """Break the local points `new` (nc, 2), booking the energy they release; the
+        global count (collective)."""
+        new = new & ~self.broken
         if np.any(new):
             *_, res = self.coh.response(self.u, self.d, self.broken, self.closed)
             e = (res.GI + res.GII).reshape(new.shape) * self.coh.weight

@@ -24,13 +24,29 @@ class EnergyLedger:
         self.mc = disp.comm.tompi4py()
         self.r, self.u = disp.boundary_state()
         self.work = 0.0
+        self._via = None
+
+    def waypoint(self) -> None:
+        """The state now is on the step's path (an equilibrium before a break at held
+        load): the work of the step is integrated through it."""
+        self._via = self.disp.boundary_state()
+
+    def clear_waypoint(self) -> None:
+        self._via = None
 
     def accept(self) -> None:
         """Advance the external work to the current (accepted) state."""
         r, u = self.disp.boundary_state()
-        dw = 0.5 * float(np.dot(self.r + r, u - self.u))
+        dw = 0.0
+        r0, u0 = self.r, self.u
+        if self._via is not None:
+            rv, uv = self._via
+            dw += 0.5 * float(np.dot(r0 + rv, uv - u0))
+            r0, u0 = rv, uv
+        dw += 0.5 * float(np.dot(r0 + r, u - u0))
         self.work += self.mc.allreduce(dw)
         self.r, self.u = r, u
+        self._via = None
 
     def energies(self) -> dict:
         d = self.disp

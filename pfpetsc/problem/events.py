@@ -3,7 +3,9 @@ accepted steps to `EventDetector` as they come, and `pfpetsc report` feeds the r
 history.csv to the same detector. Pure numpy, no PETSc.
 
 Events (each the step it happened in):
-- onset: the first step in which an interface point broke. Its strain is the located
+- onset: the first step in which an interface point broke (under a path control whose load
+  is an outcome the unstable growth is traced: it ends where the path reaches its lowest
+  load before the kink, and the debond angle is the debond there). Its strain is the located
   onset load when the path control located it (the step to it, or else the step that
   crossed it), and the onset stress is the intact-branch stress there: the last intact
   step's secant (the response is linear before the first failure) times that strain.
@@ -145,6 +147,9 @@ class Results:
     peak: list = field(default_factory=lambda: [0.0, 0.0, 0])   # [stress, strain, step]
     theta_d: Optional[float] = None
     theta_k: Optional[float] = None
+    # a traced path (the load an outcome): the onset's unstable growth runs down to the
+    # lowest load the path reaches before the kink, and theta_d is the debond there
+    snap_min: Optional[float] = None
     events: dict = field(default_factory=dict)
     fibers: List[FiberResult] = field(default_factory=list)
 
@@ -216,6 +221,13 @@ class EventDetector:
                 out = [e for e in out if e[0] != "peak"] + [("peak", step)]
         if r.onset is None:
             r.last_intact = [ex, sx]
+        elif step == r.onset["step"]:
+            r.snap_min = ex
+        elif r.theta_k is None and points is not None and r.snap_min is not None \
+                and ex < r.snap_min:
+            # below every load since the onset: the traced unstable debond goes on
+            r.snap_min = ex
+            r.theta_d = debond_angle(points)
         if r.theta_k is None and row["max_damage"] >= KINK_DAMAGE and points is not None:
             r.theta_k = kink_angle(points)
             if r.theta_k is not None:

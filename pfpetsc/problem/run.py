@@ -22,6 +22,7 @@ from ..output.gather import serial_counts
 from ..solvers import profiling
 from ..solvers.profiling import phase, stage
 from ..solvers.stepping import StepController, Stepper, StopRun
+from ..solvers.event_control import EventControl
 from ..solvers.strain_control import StrainControl
 from .events import EventDetector
 from .loading import LOAD_COLUMNS
@@ -56,7 +57,8 @@ class Run:
         say = (lambda msg: print(f"  {msg}", flush=True)) \
             if self.rank == 0 and self.verbosity > 1 else None
         self.controller = StepController(lp.initial_step, lp.min_step, lp.max_step)
-        self.path = StrainControl(sim, lp.onset_refine, lp.onset_tol, log=say)
+        self.path = EventControl(sim, lp.onset_tol, log=say) if lp.control == "dissipation" \
+            else StrainControl(sim, lp.onset_refine, lp.onset_tol, log=say)
         self.stepper = Stepper(self.controller, self.path, sim.save, sim.restore, log=say)
         dofs = {k: sp.global_size for k, sp in sim.disp.spaces.items()}
         dofs.setdefault("damage", 0)

@@ -69,6 +69,7 @@ class Simulation:
         d.closed[:] = s["closed"]
         d.dissipated = s["dissipated"]
         d.free_strain[:] = s["free_strain"]
+        self.ledger.clear_waypoint()
         d.set_load(s["load"])
         d._to_local(d.x)
         if self.dmg is not None:
@@ -172,6 +173,54 @@ class Simulation:
             d.breakable = keep
         f = d.criterion()
         return self.comm.tompi4py().allreduce(float(f.max()) if f.size else 0.0, op=MPI.MAX)
+
+    # what event control drives (solvers/event_control.py) ---------------------------------
+    def solve_frozen(self, load: float):
+        """The staggered solve at `load` with no interface point allowed to break."""
+        d = self.disp
+        keep = d.breakable
+        d.breakable = False
+        try:
+            return self.solve_at(load)
+        finally:
+            d.breakable = keep
+
+    def intact_max(self) -> float:
+        """Largest failure criterion of the intact interface points (collective; 0 when
+        none can break)."""
+        d = self.disp
+        f = d.criterion()[~d.broken] if d.breakable else d.criterion()[:0]
+        return self.comm.tompi4py().allreduce(float(f.max()) if f.size else 0.0, op=MPI.MAX)
+
+    def break_batch(self, tie: float, most: int) -> int:
+        """Break the intact points whose criterion is within `tie` (relative) of the
+        largest, at most `most` of them, the largest first (ties in the natural order, the
+        same on any number of ranks); collective, returns how many broke."""
+        d, lm = self.disp, self.lm
+        f = d.criterion()
+        ids = 2 * lm.coh_source[:, None] + np.arange(2)[None, :]
+        ok = ~d.broken
+        local = np.column_stack([f[ok], ids[ok]]) if ok.any() else np.zeros((0, 2))
+        allf = np.concatenate(self.comm.tompi4py().allgather(local))
+        if not len(allf):
+            return 0
+        fmax = allf[:, 0].max()
+        cand = allf[allf[:, 0] >= fmax * (1.0 - tie)]
+        cand = cand[np.lexsort((cand[:, 1], -cand[:, 0]))][:most]
+        pick = np.isin(ids, cand[:, 1].astype(np.int64)) & ok
+        return d.break_points(pick)
+
+    def accounted_energy(self, waypoint: bool = False) -> float:
+        """Stored + dissipated energy now (collective); `waypoint`: the state is on the
+        step's path for the external work (EnergyLedger.waypoint)."""
+        if waypoint:
+            self.ledger.waypoint()
+        return self.ledger.energies()["accounted"]
+
+    def book_released(self, energy: float) -> None:
+        """Add `energy` (a global value) to the interface dissipation (rank 0's share)."""
+        if self.comm.getRank() == 0:
+            self.disp.dissipated += float(energy)
 
     def predict_onset(self):
         """Load at which the intact interface's criterion first reaches 1, predicted from

@@ -87,6 +87,7 @@ class ModelParams:
 @dataclass(frozen=True)
 class LoadingParams:
     max_strain: float
+    control: str
     path: str
     biaxial_ratio: float
     initial_step: float

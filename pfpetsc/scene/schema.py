@@ -86,6 +86,7 @@ GEOMETRY_KINDS = ("single_fiber", "two_fibers", "rve", "msh")
 SYMMETRIES = ("quarter", "half", "full", "periodic")
 TOUGH_SIDES = ("none", "left", "right", "top", "bottom")
 LOAD_PATHS = ("tension", "shear")
+CONTROLS = ("strain", "dissipation")
 
 TOP_KEYS = _section(
     Key("name", "str", DERIVED, "Scene name, free text (default: the file's stem or the "
@@ -206,6 +207,10 @@ SECTIONS: Dict[str, Dict[str, Key]] = {
     "loading": _section(
         Key("max_strain", "float", 0.03, "End of the run: average strain in x (path = "
             "\"shear\": the shear strain gamma_xy).", "-", check=POSITIVE, allowed="> 0"),
+        Key("control", "enum", "strain", "Path control: strain = the load is the input of "
+            "a step (unstable debonding inside one step); dissipation = interface failure "
+            "event by event, each step's load an outcome (snap-backs traced; bulk cracking "
+            "between events still at held load).", choices=CONTROLS),
         Key("path", "enum", "tension", "Macro strain path: tension = eps_xx is the load "
             "(with biaxial_ratio); shear = gamma_xy is the load, sigma_xx = sigma_yy = 0 "
             "(periodic cells, kind = \"rve\" or a periodic msh).", choices=LOAD_PATHS),
