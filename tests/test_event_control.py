@@ -132,3 +132,48 @@ def test_the_debond_angle_of_a_traced_path_is_at_its_lowest_load():
         det.update({"step": k, "strain_x": load, "stress_x": 10.0 * load,
                     "broken_new": int(semi > 0), "max_damage": 0.0}, pts(semi))
     assert det.r.theta_d == pytest.approx(5.0)       # the onset step's arc
+
+
+class _StopAt:
+    """An observer that stops the run after step `k` (its checkpoint is written first)."""
+
+    def __init__(self, k):
+        self.k = k
+
+    def on_start(self, run):
+        pass
+
+    def on_step(self, run, rec, events):
+        if rec.step == self.k:
+            raise KeyboardInterrupt
+
+    def on_event(self, run, rec, events):
+        pass
+
+    def on_end(self, run):
+        pass
+
+
+def test_a_restart_inside_the_traced_snap_back_continues_the_same_path(brittle_runs,
+                                                                       tmp_path):
+    """Stopped in the middle of the event stretch (two steps after the onset, the load
+    falling), then restarted from that checkpoint: the same events and loads as the
+    uninterrupted run."""
+    ref = rows_of(brittle_runs["dissipation"], "history.csv")
+    onset = next(int(r["step"]) for r in ref if int(r["broken_new"]))
+    assert float(ref[onset + 1]["strain_x"]) < float(ref[onset - 1]["strain_x"])
+    p = scene("loading.control=dissipation", "output.checkpoint_every=1")
+    out = str(tmp_path / "cut")
+    with pytest.raises(KeyboardInterrupt):
+        run_scene(p, out, verbosity=0, comm=PETSc.COMM_SELF,
+                  extra_observers=[_StopAt(onset + 2)])
+    assert run_scene(p, out, restart=True, verbosity=0, comm=PETSc.COMM_SELF) == 0
+    got = rows_of(out, "history.csv")
+    assert [int(r["step"]) for r in got] == [int(r["step"]) for r in ref]
+    for a, b in zip(ref, got):
+        assert int(b["broken_new"]) == int(a["broken_new"])
+        assert float(b["strain_x"]) == pytest.approx(float(a["strain_x"]), rel=1e-9)
+        assert float(b["stress_x"]) == pytest.approx(float(a["stress_x"]), rel=1e-9)
+    sa = json.load(open(os.path.join(brittle_runs["dissipation"], "summary.json")))
+    sb = json.load(open(os.path.join(out, "summary.json")))
+    assert sb["snapback"] == pytest.approx(sa["snapback"], rel=1e-9)
