@@ -209,6 +209,9 @@ class EventDetector:
         if sx < pk[0] and pk[2] == step - 1 and above_onset:
             out.append(("peak", step - 1))
         if row["broken_new"] and r.onset is None:
+            if row.get("onset_intact") is not None:
+                # the path control solved the intact branch at the onset itself
+                r.last_intact = [float(v) for v in row["onset_intact"]]
             located = row.get("onset_strain")
             r.onset = {"step": step, "strain": ex if located is None else located,
                        "crossed_at": ex, "stress_drop_to": sx,

@@ -192,6 +192,8 @@ class Run:
                 "broken_new": stats.broken_new, "increment": self.controller.last_increment,
                 "retries": self.controller.retries, "converged": stats.converged,
                 "onset_strain": self.path.onset_load(ex),
+                # event control: the equilibrium just before the step's break (not a column)
+                "onset_intact": getattr(self.path, "before_break", None),
                 "onset_located": self.path.onset_located is not None}
 
     # what observers ask for ---------------------------------------------------------------

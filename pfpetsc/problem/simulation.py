@@ -210,6 +210,10 @@ class Simulation:
         pick = np.isin(ids, cand[:, 1].astype(np.int64)) & ok
         return d.break_points(pick)
 
+    def load_stress(self) -> float:
+        """The average stress conjugate to the load parameter (collective)."""
+        return float(self.disp.average_stress()[self.loading.component])
+
     def accounted_energy(self, waypoint: bool = False) -> float:
         """Stored + dissipated energy now (collective); `waypoint`: the state is on the
         step's path for the external work (EnergyLedger.waypoint)."""

@@ -10,10 +10,12 @@ the same secant, iterated with the staggered (damage) solve at a frozen interfac
 the load where the most loaded intact point reaches f = 1 in equilibrium with its damage.
 
 A step is then:
-- if the step controller's increment reaches no event (the largest intact criterion at
-  load + increment stays below 1): a plain step to load + increment, interface frozen;
+- if the step controller's increment reaches no event (the criterion of the accepted state
+  predicts none below load + increment, and at load + increment the largest intact
+  criterion stays below 1): a plain step to load + increment, interface frozen;
 - otherwise the event: the located load t* (below the current load after a point broke:
-  the snap-back), the batch broken there (the points within BATCH_TIE of the largest
+  the snap-back; the secant then starts from the accepted state itself, which costs no
+  solve), the batch broken there (the points within BATCH_TIE of the largest
   criterion, at most MAX_BATCH points, the largest first; ties of symmetric points break
   together), and the equilibrium at t* with the new broken set (interface frozen again).
 So every accepted step is a converged equilibrium, breaks at most MAX_BATCH points and is
@@ -22,6 +24,7 @@ never an unstable jump; the load of the history may decrease from row to row.
 The problem it drives (problem/simulation.py) provides `solve_frozen(load) -> StepStats`
 (a staggered solve at `load` with no interface point allowed to break), `intact_max()`
 (the largest criterion of the intact points, collective), `break_batch(tie, most) -> int`,
+`load_stress()` (the stress conjugate to the load, collective),
 `accounted_energy(waypoint=False)` (stored + dissipated energy, collective; with waypoint
 the state is on the step's path for the external work), `book_released(e)` (add e
 to the interface dissipation) and `restore(state)`.
@@ -47,18 +50,27 @@ class EventControl:
         self.snapback = 0.0            # the largest decrease of the load between steps
         self.events = 0
         self._drop = 0.0               # the load decrease of the step in progress
+        self.before_break = None       # (load, stress) of the last event before its break
 
     # PathControl ---------------------------------------------------------------------------
     def step(self, load, increment, cap, state):
         target = load + (increment if cap is None else min(increment, cap))
         p = self.problem
-        stats = p.solve_frozen(target)
-        f = p.intact_max()
         self._drop = 0.0
+        # the accepted state is an equilibrium at `load`: its criterion says where the next
+        # event is (at or below `load` when a break left a point overloaded) without a solve
+        f = p.intact_max()
+        t = load
         if f < 1.0:
-            return target, stats
-        star = self.locate(target, f, state)
-        p.solve_frozen(star)
+            guess = load * f ** -0.25 if f > 0.0 and load > 0.0 else float("inf")
+            t = target if guess > target else guess
+            stats = p.solve_frozen(t)
+            f = p.intact_max()
+            if f < 1.0 and t == target:
+                return target, stats
+        star = self.locate(t, f, state)
+        # the equilibrium just before the break: the intact-branch point of the event
+        self.before_break = (star, p.load_stress())
         before = p.accounted_energy(waypoint=True)
         broken = p.break_batch(BATCH_TIE, MAX_BATCH)
         stats = p.solve_frozen(star)
@@ -77,16 +89,20 @@ class EventControl:
     def accepted(self, stats) -> None:
         self.events += int(bool(stats.broken_new))
         self.snapback = max(self.snapback, self._drop)
+        if stats.broken_new and self.onset_located is None:
+            self.onset_located = self.before_break[0]
 
     def state(self) -> dict:
-        return {"snapback": self.snapback, "events": self.events}
+        return {"snapback": self.snapback, "events": self.events,
+                "onset_located": self.onset_located}
 
     def restore_state(self, s: dict) -> None:
         self.snapback = float(s.get("snapback", 0.0))
         self.events = int(s.get("events", 0))
+        self.onset_located = s.get("onset_located")
 
-    # strain-control compatibility (the driver's onset columns) ------------------------------
-    onset_located = None
+    # the driver's onset columns ------------------------------------------------------------
+    onset_located = None      # the load of the first event (located by construction)
 
     def onset_load(self, crossed: float) -> float:
         """An event's load is located by construction: the onset is the step's load."""
@@ -94,10 +110,10 @@ class EventControl:
 
     # the event -----------------------------------------------------------------------------
     def locate(self, t: float, f: float, state) -> float:
-        """The load where the largest intact criterion is 1, from a solve at t with value
-        f >= 1: secant steps t <- t f^(-1/4), each a frozen staggered solve from `state`,
-        until |f - 1| < tol (one step when the response is linear). The state is restored
-        on return."""
+        """The load where the largest intact criterion is 1, from the equilibrium at t (the
+        current state) with value f: secant steps t <- t f^(-1/4), each a frozen staggered
+        solve from `state`, until |f - 1| < tol (one step when the response is linear).
+        Returns with the equilibrium at that load as the current state."""
         p = self.problem
         try:
             for _ in range(50):
@@ -112,5 +128,6 @@ class EventControl:
                 f = p.intact_max()
             raise SolverError("event location", "max iterations",
                               f"50 secant steps, criterion {f:.6g} at load {t:.6g}")
-        finally:
+        except SolverError:
             p.restore(state)
+            raise
