@@ -10,9 +10,9 @@ the same secant, iterated with the staggered (damage) solve at a frozen interfac
 the load where the most loaded intact point reaches f = 1 in equilibrium with its damage.
 
 A step is then:
-- if the step controller's increment reaches no event (the criterion of the accepted state
-  predicts none below load + increment, and at load + increment the largest intact
-  criterion stays below 1): a plain step to load + increment, interface frozen;
+- if the step controller's increment reaches no event (no intact point of the accepted
+  state is at its criterion, and at load + increment the largest intact criterion stays
+  below 1): a plain step to load + increment, interface frozen;
 - otherwise the event: the located load t* (below the current load after a point broke:
   the snap-back; the secant then starts from the accepted state itself, which costs no
   solve), the batch broken there (the points within BATCH_TIE of the largest
@@ -61,13 +61,12 @@ class EventControl:
         # event is (at or below `load` when a break left a point overloaded) without a solve
         f = p.intact_max()
         t = load
-        if f < 1.0:
-            guess = load * f ** -0.25 if f > 0.0 and load > 0.0 else float("inf")
-            t = target if guess > target else guess
+        if f < 1.0 - self.tol:
+            t = target
             stats = p.solve_frozen(t)
             f = p.intact_max()
-            if f < 1.0 and t == target:
-                return target, stats
+            if f < 1.0:
+                return t, stats
         star = self.locate(t, f, state)
         # the equilibrium just before the break: the intact-branch point of the event
         self.before_break = (star, p.load_stress())
