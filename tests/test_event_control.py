@@ -90,6 +90,9 @@ def test_the_traced_path_snaps_back_and_every_step_converged(brittle_runs):
     assert np.any(np.diff(strains) < 0)                    # the load is an outcome
     assert all(int(r["converged"]) == 1 for r in hist)
     assert max(int(r["broken_new"]) for r in hist) <= 8   # bounded batches
+    # an event's row counts its location's solves too (one secant solve, the solve after
+    # the break)
+    assert all(int(r["staggered"]) >= 2 for r in hist if int(r["broken_new"]))
     s = json.load(open(os.path.join(d, "summary.json")))
     assert s["snapback"] == pytest.approx(float(np.max(-np.diff(strains))), rel=1e-12)
     # every event at a held load: its released energy is the breaking points' dissipation,

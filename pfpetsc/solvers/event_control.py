@@ -37,6 +37,7 @@ equilibrium path, where the trapezoidal external work is exact for a linear resp
 from __future__ import annotations
 
 from .petsc_opts import SolverError
+from .staggered import StepStats
 
 MAX_BATCH = 8          # interface points broken in one event at most
 BATCH_TIE = 1e-6       # points within this relative distance of the largest criterion
@@ -61,13 +62,15 @@ class EventControl:
         # event is (at or below `load` when a break left a point overloaded) without a solve
         f = p.intact_max()
         t = load
+        work = StepStats()
         if f < 1.0 - self.tol:
             t = target
             stats = p.solve_frozen(t)
             f = p.intact_max()
             if f < 1.0:
                 return t, stats
-        star = self.locate(t, f, state)
+            work.add_work(stats)
+        star = self.locate(t, f, state, work)
         # the equilibrium just before the break: the intact-branch point of the event
         self.before_break = (star, p.load_stress())
         before = p.accounted_energy(waypoint=True)
@@ -78,6 +81,8 @@ class EventControl:
         p.book_released(before - p.accounted_energy())
         stats.broken_new = broken
         stats.failure_passes = [broken]
+        # the step's iterations: the location's solves too
+        stats.add_work(work)
         self.log(f"event at load {star:.8g}: {broken} interface point(s) broken")
         self._drop = load - star
         return star, stats
@@ -108,11 +113,12 @@ class EventControl:
         return crossed
 
     # the event -----------------------------------------------------------------------------
-    def locate(self, t: float, f: float, state) -> float:
+    def locate(self, t: float, f: float, state, work: StepStats | None = None) -> float:
         """The load where the largest intact criterion is 1, from the equilibrium at t (the
         current state) with value f: secant steps t <- t f^(-1/4), each a frozen staggered
         solve from `state`, until |f - 1| < tol (one step when the response is linear).
-        Returns with the equilibrium at that load as the current state."""
+        Returns with the equilibrium at that load as the current state; the solves'
+        iterations are added to `work`."""
         p = self.problem
         try:
             for _ in range(50):
@@ -123,7 +129,9 @@ class EventControl:
                                       f"largest intact criterion {f:g} at load {t:.6g}")
                 t = t * f ** -0.25
                 p.restore(state)
-                p.solve_frozen(t)
+                stats = p.solve_frozen(t)
+                if work is not None:
+                    work.add_work(stats)
                 f = p.intact_max()
             raise SolverError("event location", "max iterations",
                               f"50 secant steps, criterion {f:.6g} at load {t:.6g}")

@@ -39,6 +39,12 @@ class StepStats:
     dd: list = field(default_factory=list)
     converged: bool = False
 
+    def add_work(self, other: "StepStats") -> None:
+        """Count the iterations of another solve of the same step (a path control that
+        solves several times per step: event location)."""
+        for k in ("staggered", "newton", "linear", "damage_its"):
+            setattr(self, k, getattr(self, k) + getattr(other, k))
+
 
 class AlternateMinimisation:
     def __init__(self, disp, dmg, tol: float, max_it: int, acceleration: str, omega: float,
