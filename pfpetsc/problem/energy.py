@@ -11,6 +11,12 @@ events (a debond or a crack jumping within one step under displacement control: 
 released energy beyond the dissipation has no place in a quasi-static model) nor for the
 energy the interface releases when the bulk damage next to it lowers its stiffness
 (PF-CZM coupling, not a dissipation the interface law books).
+
+Under event control (`loading.control = "dissipation"`, solvers/event_control.py) an
+interface event happens at a held load: the work of the step is integrated through the
+equilibrium just before the break (`waypoint`), and the stored energy the break releases is
+booked as the breaking points' dissipation, so the balance closes across interface events;
+bulk cracking at a held load still does not.
 """
 from __future__ import annotations
 
