@@ -21,8 +21,8 @@ from ..output.checkpoint import CheckpointError, read_checkpoint, write_checkpoi
 from ..output.gather import serial_counts
 from ..solvers import profiling
 from ..solvers.profiling import phase, stage
-from ..solvers.stepping import StepController, Stepper, StopRun
 from ..solvers.event_control import EventControl
+from ..solvers.stepping import StepController, Stepper, StopRun
 from ..solvers.strain_control import StrainControl
 from .events import EventDetector
 from .loading import LOAD_COLUMNS

@@ -3,9 +3,10 @@ damage sub-problems, the staggered solver, and the state of the fields.
 
 The state of the fields is one list, `STATE`: the displacement u, the damage d and its
 history field, the broken and closed flags of every interface point, the load, the
-energy dissipated by broken points and the free macro strains of a periodic cell. `save`/`restore` keep it in memory on each rank (a
-retried step), `snapshot`/`load_snapshot` gather it to rank 0 in the mesh's natural
-numbering (a checkpoint: a restart may use another number of ranks).
+energy dissipated by broken points and the free macro strains of a periodic cell.
+`save`/`restore` keep it in memory on each rank (a retried step), `snapshot` /
+`load_snapshot` gather it to rank 0 in the mesh's natural numbering (a checkpoint: a
+restart may use another number of ranks).
 """
 from __future__ import annotations
 
