@@ -85,6 +85,14 @@ def test_restart_continues_the_same_path(runs):
     for ra, rb in zip(a, b):
         assert rb["stress_x"] == pytest.approx(ra["stress_x"], rel=1e-6, abs=1e-9)
         assert rb["strain_y"] == pytest.approx(ra["strain_y"], rel=1e-6, abs=1e-12)
+    if MPI.COMM_WORLD.Get_rank() == 0:
+        # the continued field series still describes the full (unfolded) cell
+        import re
+        with h5py.File(os.path.join(runs["split"], "fields.h5"), "r") as h5:
+            n = len(h5["mesh/geometry"])
+        text = open(os.path.join(runs["split"], "fields.xdmf")).read()
+        dims = re.findall(r'Dimensions="(\d+) 2"[^>]*>fields.h5:/mesh/geometry', text)
+        assert dims and all(int(d) == n for d in dims)
 
 
 @pytest.mark.mpi

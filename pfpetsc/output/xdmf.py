@@ -285,11 +285,13 @@ class FieldWriter:
 
         def work():
             import h5py
+            # the points the files hold (a periodic cell's full mesh has more than the
+            # gathered fields' numbering)
+            self.n_points = len(_serial_mesh(lm).points)
             if resume is not None:
                 self._reopen(int(resume))
                 return
             sm = _serial_mesh(lm)
-            self.n_points = len(sm.points)
             with h5py.File(self.h5_path, "w") as h5:
                 _write_mesh_datasets(h5, sm, lm.materials, lm.fibers)
                 h5.create_group("steps")
@@ -298,8 +300,6 @@ class FieldWriter:
         _run_on_root(self.comm, work)
         if resume is not None:
             self._count = int(resume)
-            if lm.comm.Get_rank() == 0:
-                self.n_points = len(_serial_mesh(lm).points)
 
     def _reopen(self, keep: int) -> None:
         """Rank 0: rebuild the step list from the HDF5 file, dropping steps >= keep."""
