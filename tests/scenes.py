@@ -44,6 +44,14 @@ def cell_problem(lm, p, comm=None):
     return DisplacementProblem(lm, p, sets, loading, comm)
 
 
+def shared_dir(tmp_path_factory, name):
+    """One folder name on every rank (rank 0's temporary directory)."""
+    from mpi4py import MPI
+    comm = MPI.COMM_WORLD
+    d = str(tmp_path_factory.mktemp(name)) if comm.Get_rank() == 0 else None
+    return comm.bcast(d, root=0)
+
+
 def mesh_of(p, comm=None):
     from petsc4py import PETSc
     from pfpetsc.mesh.build import build_mesh

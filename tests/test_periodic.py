@@ -124,8 +124,7 @@ def test_patch_uniform_strain_to_round_off():
     e = dp.bulk.strains(dp.u)
     dev = lm.comm.allreduce(float(np.abs(e - eps).max()) if len(e) else 0.0, op=MPI.MAX)
     assert dev <= 1e-12 * np.abs(eps).max()
-    assert len(dp.bulk.seam) == 0 or lm.comm.Get_size() > 1 or \
-        np.abs(e[dp.bulk.seam] - eps).max() <= 1e-12 * np.abs(eps).max()
+    assert lm.comm.allreduce(len(dp.bulk.seam)) > 0     # the seam cells are among them
     want = plane_strain_C(EM, NUM) @ eps
     assert np.allclose(dp.homogenized_stress(), want, rtol=1e-11, atol=0)
 
@@ -176,10 +175,9 @@ def tile_mesh(md, k: int):
     _, first, inv = np.unique(key, axis=0, return_index=True, return_inverse=True)
     inv = inv.ravel()
 
-    def rep(e, off=0):
+    def rep(e):
         return np.concatenate([inv[e + i * n] for i in range(len(shifts))])
 
-    nf = len(md.fibers)
     fibers = [(x + a * L, y + b * L, r) for a, b in shifts for (x, y, r) in md.fibers]
     bnd = {}
     for name, sel in (("left", lambda a, b: a == 0), ("right", lambda a, b: a == k - 1),
@@ -191,7 +189,6 @@ def tile_mesh(md, k: int):
                           np.zeros(len(md.interface_edges) * k * k, np.int64), ["interface"],
                           bnd, fibers=fibers, source="tiled")
     out.periodic = True
-    del nf
     return out
 
 

@@ -15,6 +15,7 @@ from pfpetsc.post.report import PlotsObserver
 from pfpetsc.problem.run import run_scene as _run_scene
 from pfpetsc.scene import load_scene
 from pfpetsc.scene.params import Params
+from scenes import shared_dir
 
 # h_fine = 0.003 mm is coarser than l = 0.0009 mm: the crack path is only roughly
 # resolved, but every stage of the paper's sequence shows, in seconds.
@@ -28,13 +29,6 @@ def scene(*extra):
 def run_scene(params, out, **kw):
     """A run with every output of the command line (its plots too)."""
     return _run_scene(params, out, extra_observers=[PlotsObserver()], **kw)
-
-
-def shared_dir(tmp_path_factory, name):
-    """One folder name on every rank (rank 0's temporary directory)."""
-    comm = MPI.COMM_WORLD
-    d = str(tmp_path_factory.mktemp(name)) if comm.Get_rank() == 0 else None
-    return comm.bcast(d, root=0)
 
 
 @pytest.fixture(scope="module")

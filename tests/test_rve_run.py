@@ -14,6 +14,7 @@ from pfpetsc.output.history import read_history
 from pfpetsc.problem.run import run_scene
 from pfpetsc.scene import load_scene
 from pfpetsc.scene.params import Params
+from scenes import shared_dir
 
 # 4 fibers at Vf 0.4, h_fine = 1 um (coarser than l = 0.9 um): debond and matrix crack in
 # a few seconds
@@ -24,12 +25,6 @@ SMALL = ["geometry.n_fibers=4", "geometry.vf=0.4", "geometry.seed=2", "mesh.h_fi
 
 def scene(*extra):
     return Params.from_scene(load_scene("rve-tension", SMALL + list(extra)))
-
-
-def shared_dir(tmp_path_factory, name):
-    comm = MPI.COMM_WORLD
-    d = str(tmp_path_factory.mktemp(name)) if comm.Get_rank() == 0 else None
-    return comm.bcast(d, root=0)
 
 
 @pytest.fixture(scope="module")

@@ -11,11 +11,9 @@ separated by ";"; "all" for a fully debonded fiber). Rank 0 writes; every rank c
 """
 from __future__ import annotations
 
-import csv
-
 import numpy as np
 
-from .history import kept_rows
+from .history import continued_csv, kept_rows
 
 COLUMNS = ["step", "strain", "stress", "events", "fiber", "broken_fraction", "arcs",
            "arcs_deg"]
@@ -51,12 +49,7 @@ class FibersWriter:
         if rank != 0:
             return
         kept = kept_rows(path, resume_step, COLUMNS) if resume_step is not None else []
-        self.f = open(path, "w", newline="")
-        self.w = csv.writer(self.f)
-        self.w.writerow(COLUMNS)
-        for r in kept:
-            self.w.writerow([r[c] for c in COLUMNS])
-        self.f.flush()
+        self.f, self.w = continued_csv(path, COLUMNS, kept)
 
     def write(self, step: int, load: list, points, events) -> None:
         """`load`: [strain, stress] of the step; `points`: the run's InterfacePoints (every

@@ -49,6 +49,18 @@ def kept_rows(path, resume_step: int, columns) -> list:
     return kept
 
 
+def continued_csv(path, columns, kept):
+    """Open `path` anew for a run's CSV of rows `columns`: header, then the `kept` rows of a
+    restarted run (kept_rows). Returns (file, csv.writer), flushed."""
+    f = open(path, "w", newline="")
+    w = csv.writer(f)
+    w.writerow(columns)
+    for r in kept:
+        w.writerow([r[c] for c in columns])
+    f.flush()
+    return f, w
+
+
 class HistoryWriter:
     def __init__(self, path, rank: int, resume_step: int | None = None):
         """`resume_step`: keep the rows up to that step of an existing file (restart)."""

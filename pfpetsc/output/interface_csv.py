@@ -8,12 +8,10 @@ of the two sides), criterion ((G_I/G_Ic)^2 + (G_II/G_IIc)^2), broken, closed.
 """
 from __future__ import annotations
 
-import csv
-
 import numpy as np
 
 from .gather import gather_cohesive_field
-from .history import kept_rows
+from .history import continued_csv, kept_rows
 
 COLUMNS = ["step", "strain_x", "cell", "point", "fiber", "x", "y", "angle_deg", "gn", "gt",
            "tn", "tt", "dbar", "criterion", "broken", "closed"]
@@ -40,12 +38,7 @@ class InterfaceWriter:
         self.steps = steps
         if self.rank != 0 or not self.active:
             return
-        self.f = open(path, "w", newline="")
-        self.w = csv.writer(self.f)
-        self.w.writerow(COLUMNS)
-        for r in kept:
-            self.w.writerow([r[c] for c in COLUMNS])
-        self.f.flush()
+        self.f, self.w = continued_csv(path, COLUMNS, kept)
 
     def write(self, step: int, strain_x: float, point_fields: dict) -> None:
         """Collective. `point_fields[name]`: (nc, 2) local arrays for the names x, y,

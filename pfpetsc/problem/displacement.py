@@ -314,12 +314,6 @@ class DisplacementProblem:
         c = self.constrained
         return self.internal_forces()[c], self.u[c].copy()
 
-    def strains(self) -> tuple[float, float]:
-        """(eps_xx, eps_yy) of the macro strain (eps_yy = 0 when it is free, except on a
-        periodic cell, where it is the solved value)."""
-        e = self.macro_strain()
-        return float(e[0]), float(e[1])
-
     def broken_fraction(self) -> float:
         mc = self.comm.tompi4py()
         tot = mc.allreduce(self.broken.size)

@@ -60,6 +60,22 @@ def field_payload(sim) -> dict:
     return {"vertex": vf, "interface": iface, "points": points, "macro": d.macro_strain()}
 
 
+def _open_writer(run, make):
+    """A rank-0 CSV writer made by `make()`; its error (a damaged file of a restart, no
+    permission) raised as OutputError on every rank."""
+    from ..output.xdmf import OutputError
+    w, err = None, ""
+    with phase("output"):
+        try:
+            w = make()
+        except (ValueError, OSError) as e:
+            err = str(e)
+    err = run.comm.tompi4py().bcast(err, root=0)
+    if err:
+        raise OutputError(err)
+    return w
+
+
 class Observer:
     def on_start(self, run) -> None:
         pass
@@ -78,17 +94,9 @@ class HistoryObserver(Observer):
     """history.csv: one row per accepted step (rank 0)."""
 
     def on_start(self, run):
-        from ..output.xdmf import OutputError
-        err = ""
-        with phase("output"):
-            try:
-                self.w = HistoryWriter(os.path.join(run.out_dir, "history.csv"), run.rank,
-                                       resume_step=run.state.step if run.restart else None)
-            except (ValueError, OSError) as e:
-                err = str(e)
-        err = run.comm.tompi4py().bcast(err, root=0)
-        if err:
-            raise OutputError(err)
+        self.w = _open_writer(run, lambda: HistoryWriter(
+            os.path.join(run.out_dir, "history.csv"), run.rank,
+            resume_step=run.state.step if run.restart else None))
 
     def on_step(self, run, rec, events):
         row = dict(rec.row)
@@ -157,21 +165,10 @@ class FibersObserver(SnapshotObserver):
     def on_start(self, run):
         super().on_start(run)
         from ..output.fibers_csv import FibersWriter
-        from ..output.xdmf import OutputError
         ids = run.sim.lm.fiber_ids
-        self.w = None
-        if ids is None:
-            return
-        err = ""
-        with phase("output"):
-            try:
-                self.w = FibersWriter(os.path.join(run.out_dir, "fibers.csv"), ids, run.rank,
-                                      resume_step=run.state.step if run.restart else None)
-            except (ValueError, OSError) as e:
-                err = str(e)
-        err = run.comm.tompi4py().bcast(err, root=0)
-        if err:
-            raise OutputError(err)
+        self.w = None if ids is None else _open_writer(run, lambda: FibersWriter(
+            os.path.join(run.out_dir, "fibers.csv"), ids, run.rank,
+            resume_step=run.state.step if run.restart else None))
 
     def write(self, run, rec, events):
         if self.w is not None:
