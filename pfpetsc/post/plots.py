@@ -57,7 +57,8 @@ def _path(summary) -> str:
 
 def _columns(summary):
     """The load parameter's and its stress's history columns (problem/loading.py)."""
-    return ("strain_xy", "stress_xy") if _path(summary) == "shear" else ("strain_x", "stress_x")
+    from ..problem.loading import LOAD_COLUMNS
+    return LOAD_COLUMNS.get(_path(summary), LOAD_COLUMNS["tension"])
 
 
 def _curve(rows, summary):

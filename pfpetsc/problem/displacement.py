@@ -114,6 +114,7 @@ class DisplacementProblem:
         self.free = ~loading.controlled if self.periodic else np.zeros(3, dtype=bool)
         self.free_strain = np.zeros(3)
         self.macro_passes = 0
+        self._tangent_vecs = None
         self._scale = self.V.global_vec()
         self.solver = NewtonSolver(comm, self, self.A, prefix="u_",
                                    near_null=self._rigid_modes())
@@ -204,8 +205,9 @@ class DisplacementProblem:
         f, t = self.bulk.macro_sensitivity(self.u, self.d)
         mc = self.comm.tompi4py()
         t = mc.allreduce(t)
-        du = self.V.local_vec()
-        b, y = self.V.global_vec(), self.V.global_vec()
+        if self._tangent_vecs is None:      # built once, on the first free-strain pass
+            self._tangent_vecs = (self.V.local_vec(), self.V.global_vec(), self.V.global_vec())
+        du, b, y = self._tangent_vecs
         out = np.zeros((3, 3))
         for k in np.flatnonzero(self.free):
             self._rloc.setArray(f[:, k])
