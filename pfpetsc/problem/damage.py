@@ -53,8 +53,12 @@ class DamageProblem:
             self.solver = BoundedDamageSolver(self.comm, self, self.A)
 
     # driving force --------------------------------------------------------------------------
-    def driving(self) -> np.ndarray:
+    def driving(self, scale: float = 1.0) -> np.ndarray:
+        """The driving energy at the current u, times `scale` (the square of a load ratio:
+        at fixed damage u is homogeneous of degree one in the load, psi of degree two)."""
         psi = self.disp.bulk.driving_energy(self.disp.u)[self.cells]
+        if scale != 1.0:
+            psi = psi * scale
         if self.irreversibility == "history":
             self.history = np.maximum(self.history_accepted, psi)
             return self.history
@@ -79,13 +83,14 @@ class DamageProblem:
         hess.assemble()
 
     # solve ------------------------------------------------------------------------------------
-    def solve(self) -> float:
-        """Update d at the current u; returns the global L-inf change of d."""
+    def solve(self, scale: float = 1.0) -> float:
+        """Update d at the current u (its driving energy times `scale`: the u of the load
+        sqrt(scale) times the current one); returns the global L-inf change of d."""
         with phase("d-solve"):
-            return self._solve()
+            return self._solve(scale)
 
-    def _solve(self) -> float:
-        self._psi = self.driving()
+    def _solve(self, scale: float) -> float:
+        self._psi = self.driving(scale)
         old = self.x.copy()
         if isinstance(self.solver, LinearDamageSolver):
             self.hessian(self.x, self.A)

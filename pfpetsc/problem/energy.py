@@ -16,7 +16,12 @@ Under event control (`loading.control = "dissipation"`, solvers/event_control.py
 interface event happens at a held load: the work of the step is integrated through the
 equilibrium just before the break (`waypoint`), and the stored energy the break releases is
 booked as the breaking points' dissipation, so the balance closes across interface events;
-bulk cracking at a held load still does not.
+a running crack is traced by dissipation-controlled steps, so it closes there too, to the
+trapezoidal error, with the variational AT2/AT1 (`model.irreversibility = "bounds"`). The
+history field (Miehe) is not variational: where the load falls the history stays above
+the driving energy and the damage it drives dissipates more than the stored energy
+released (measured: -1.1 % of W at the end of the coarse default scene, the same with half
+the dissipation per step; -3 % at the paper's resolution).
 """
 from __future__ import annotations
 

@@ -134,7 +134,7 @@ class Simulation:
             self.dmg.solver.pc.invalidate()
 
     # solving (the problem strain control drives) -----------------------------------------
-    def solve_at(self, load: float):
+    def solve_at(self, load: float, stop=None):
         """Solve at `load` (not yet accepted: the stepper may restore and retry).
 
         Predictor: the last solution scaled by the load ratio. The boundary values are
@@ -143,13 +143,17 @@ class Simulation:
         prediction is exact up to the cohesive law of the intact interface; starting from
         the last solution with only the boundary moved costs one more Newton iteration in
         every load step."""
+        self._predict(load)
+        return self.stag.solve(stop)
+
+    def _predict(self, load: float) -> None:
+        """Move to `load` with the last solution scaled by the load ratio (solve_at)."""
         delta = load * self.half_cell
         d0 = self.disp.load * self.half_cell
         if d0 != 0.0 and delta != 0.0:
             self.disp.x.scale(delta / d0)
             self.disp.free_strain *= delta / d0
         self.disp.set_load(load)
-        return self.stag.solve()
 
     def accept(self) -> None:
         """The step is accepted: freeze history/bounds, book the external work."""
@@ -176,15 +180,48 @@ class Simulation:
         return self.comm.tompi4py().allreduce(float(f.max()) if f.size else 0.0, op=MPI.MAX)
 
     # what event control drives (solvers/event_control.py) ---------------------------------
-    def solve_frozen(self, load: float):
-        """The staggered solve at `load` with no interface point allowed to break."""
+    def solve_frozen(self, load: float, stop=None):
+        """The staggered solve at `load` with no interface point allowed to break (`stop`:
+        AlternateMinimisation.solve's early-end test)."""
         d = self.disp
         keep = d.breakable
         d.breakable = False
         try:
-            return self.solve_at(load)
+            return self.solve_at(load, stop)
         finally:
             d.breakable = keep
+
+    def solve_u_frozen(self, load: float) -> tuple[int, int]:
+        """One u-solve at `load` and the current damage, no interface point allowed to
+        break; returns its (Newton, linear) iterations."""
+        d = self.disp
+        keep = d.breakable
+        d.breakable = False
+        n0, l0 = d.solver.stats["newton"], d.solver.stats["linear"]
+        try:
+            self._predict(load)
+            d.solve()
+        finally:
+            d.breakable = keep
+        return d.solver.stats["newton"] - n0, d.solver.stats["linear"] - l0
+
+    def damage_update(self, scale: float = 1.0) -> float:
+        """One d-solve at the current u with the driving energy times `scale` (the u of
+        the load sqrt(scale) times the current one); the L-inf change of d."""
+        return self.dmg.solve(scale)
+
+    def bulk_cracks(self) -> bool:
+        """Whether there is a cracking bulk material."""
+        return self.dmg is not None
+
+    def bulk_dissipation(self) -> float:
+        """The bulk fracture energy now (collective; 0 without a cracking material)."""
+        return self.dmg.fracture_energy() if self.dmg is not None else 0.0
+
+    def elastic_energy(self) -> float:
+        """The stored elastic energy of the bulk now (collective)."""
+        d = self.disp
+        return self.comm.tompi4py().allreduce(d.bulk.energies(d.u, d.d))
 
     def intact_max(self) -> float:
         """Largest failure criterion of the intact interface points (collective; 0 when

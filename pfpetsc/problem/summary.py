@@ -61,6 +61,9 @@ def build_summary(run) -> dict:
         "stop_reason": st.stop_reason, "completed": st.completed,
         # the largest decrease of the load between accepted steps (a traced snap-back)
         "snapback": float(getattr(run.path, "snapback", 0.0)),
+        # steps whose load the bulk dissipation fixed, and interface events
+        "dissipation_steps": int(getattr(run.path, "bulk_steps", 0)),
+        "interface_events": int(getattr(run.path, "events", 0)),
         "energies": {k: v for k, v in sim.energies().items() if k != "accounted"},
         "energy_balance": {"stable_step_error_max": st.energy.stable_error_max,
                            "released_in_unstable_steps": st.energy.unstable_loss},

@@ -88,6 +88,7 @@ class ModelParams:
 class LoadingParams:
     max_strain: float
     control: str
+    dissipation_step: float
     path: str
     biaxial_ratio: float
     initial_step: float

@@ -208,9 +208,16 @@ SECTIONS: Dict[str, Dict[str, Key]] = {
         Key("max_strain", "float", 0.03, "End of the run: average strain in x (path = "
             "\"shear\": the shear strain gamma_xy).", "-", check=POSITIVE, allowed="> 0"),
         Key("control", "enum", "strain", "Path control: strain = the load is the input of "
-            "a step (unstable debonding inside one step); dissipation = interface failure "
-            "event by event, each step's load an outcome (snap-backs traced; bulk cracking "
-            "between events still at held load).", choices=CONTROLS),
+            "a step (unstable debonding and cracking inside one step); dissipation = each "
+            "step's load an outcome: interface failure event by event, and a step whose "
+            "bulk dissipation would exceed dissipation_step is dissipation controlled "
+            "(snap-backs traced).", choices=CONTROLS),
+        Key("dissipation_step", "float", 0.02, "control = \"dissipation\": the bulk "
+            "fracture energy a step may dissipate, as a fraction of the elastic energy "
+            "stored at its start; a step that would dissipate more is replaced by one whose "
+            "load is fixed by dissipating that much (adapted to the iterations it takes, up to 4 "
+            "times).",
+            "-", check=_open(0.0, 1.0, "dissipation_step"), allowed="0 < dissipation_step < 1"),
         Key("path", "enum", "tension", "Macro strain path: tension = eps_xx is the load "
             "(with biaxial_ratio); shear = gamma_xy is the load, sigma_xx = sigma_yy = 0 "
             "(periodic cells, kind = \"rve\" or a periodic msh).", choices=LOAD_PATHS),

@@ -21,11 +21,22 @@ A step is then:
 So every accepted step is a converged equilibrium, breaks at most MAX_BATCH points and is
 never an unstable jump; the load of the history may decrease from row to row.
 
+Bulk fracture between events: the plain step is watched; once its bulk dissipation
+exceeds tau = tau_scale * `tau` times the elastic energy stored at its start, it is
+abandoned and replaced by a dissipation-controlled step (dissipation_step.py) that
+dissipates tau at the load the constraint fixes (lower than the accepted one where the
+crack snaps back; if it is above the plain step's, that plain step is solved after all).
+tau_scale adapts to the iterations of those steps (EASY_ITS, HARD_ITS) and halves on
+a failure; below TAU_SCALE[0] the run stops. So the control switches by itself: strain
+steps while the path is stable, dissipation-controlled ones while a crack runs, back to
+strain steps when the trial steps dissipate little again.
+
 The problem it drives (problem/simulation.py) provides `solve_frozen(load) -> StepStats`
 (a staggered solve at `load` with no interface point allowed to break), `intact_max()`
 (the largest criterion of the intact points, collective), `break_batch(tie, most) -> int`,
 `load_stress()` (the stress conjugate to the load, collective),
-`accounted_energy(waypoint=False)` (stored + dissipated energy, collective; with waypoint
+`accounted_energy(waypoint=False)`, `elastic_energy()`, `bulk_cracks()`, those of
+DissipationStep, (stored + dissipated energy, collective; with waypoint
 the state is on the step's path for the external work), `book_released(e)` (add e
 to the interface dissipation) and `restore(state)`.
 
@@ -36,21 +47,38 @@ equilibrium path, where the trapezoidal external work is exact for a linear resp
 """
 from __future__ import annotations
 
+from .dissipation_step import DissipationStep
 from .petsc_opts import SolverError
 from .staggered import StepStats
+from .stepping import StopRun
 
 MAX_BATCH = 8          # interface points broken in one event at most
 BATCH_TIE = 1e-6       # points within this relative distance of the largest criterion
+TAU_SCALE = (1e-3, 4.0)  # tau relative to its nominal value: the range of its adaptation
+# tau grows by 1.5 after a dissipation-controlled step of at most EASY_ITS staggered
+# iterations and halves after one of HARD_ITS or more (measured at the paper's resolution:
+# the count stays near 30 whatever tau, so a single target would only shrink it)
+EASY_ITS, HARD_ITS = 60, 150
 
 
 class EventControl:
-    def __init__(self, problem, tol: float, log=None):
+    def __init__(self, problem, tol: float, log=None, tau: float | None = None,
+                 stag_tol: float = 1e-3, max_it: int = 2000):
+        """`tau`: the bulk dissipation a plain step may have, relative to the elastic
+        energy stored at its start, before it is replaced by a dissipation-controlled
+        step (None: the bulk is never dissipation controlled)."""
         self.problem = problem
         self.tol = float(tol)          # relative precision of an event's load
         self.log = log or (lambda msg: None)
+        self.tau = None if tau is None else float(tau)
+        self.bulk = DissipationStep(problem, stag_tol, max_it)
+        self.tau_scale = 1.0           # adapted to the iterations of the bulk steps
         self.snapback = 0.0            # the largest decrease of the load between steps
         self.events = 0
+        self.bulk_steps = 0
         self._drop = 0.0               # the load decrease of the step in progress
+        self._bulk_step = False        # the step in progress is dissipation controlled
+        self._error = None
         self.before_break = None       # (load, stress) of the last event before its break
 
     # PathControl ---------------------------------------------------------------------------
@@ -60,16 +88,65 @@ class EventControl:
         self._drop = 0.0
         # the accepted state is an equilibrium at `load`: its criterion says where the next
         # event is (at or below `load` when a break left a point overloaded) without a solve
+        self._bulk_step = False
         f = p.intact_max()
         t = load
         work = StepStats()
-        if f < 1.0 - self.tol:
-            t = target
-            stats = p.solve_frozen(t)
-            f = p.intact_max()
-            if f < 1.0:
-                return t, stats
-            work.add_work(stats)
+        try:
+            if f < 1.0 - self.tol:
+                t = target
+                tau, stop = self._watch()
+                stats = p.solve_frozen(t, stop)
+                if stats.stopped:
+                    # the plain step dissipates too much in the bulk: control the load by it
+                    work.add_work(stats)
+                    p.restore(state)
+                    self._bulk_step = True
+                    t, stats = self.bulk.solve(load, tau)
+                    if t > target:
+                        # the plain step's iterates overshot tau, its equilibrium would not
+                        # have: it is the step after all (the load never rises by more than
+                        # the controller's increment)
+                        work.add_work(stats)
+                        p.restore(state)
+                        self._bulk_step = False
+                        t = target
+                        stats = p.solve_frozen(t)
+                    else:
+                        self.log(f"dissipation-controlled step to load {t:.8g} "
+                                 f"(tau {tau:.3g})")
+                        self._drop = load - t
+                f = p.intact_max()
+                if f < 1.0:
+                    stats.add_work(work)
+                    return t, stats
+                work.add_work(stats)
+                self._bulk_step = False
+            return self._event(load, t, f, state, work)
+        except SolverError as e:
+            self._error = e
+            raise
+
+    def _watch(self):
+        """(tau, the trial's stop test: its bulk dissipation exceeds tau) at the accepted
+        state; (None, None) when the bulk is not dissipation controlled. tau is relative
+        to the elastic energy stored now: as a crack runs the stored energy falls and the
+        steps get finer where the path needs it (measured with tau relative to the
+        largest energy of the run instead: the last ligament broke in one step, and that
+        step put 2.4 % of W into the balance error)."""
+        p = self.problem
+        if self.tau is None or not p.bulk_cracks():
+            return None, None
+        tau = self.tau_scale * self.tau * p.elastic_energy()
+        if not tau > 0.0:
+            return None, None
+        d0 = p.bulk_dissipation()
+        return tau, lambda: p.bulk_dissipation() - d0 > tau
+
+    def _event(self, load, t, f, state, work):
+        """Locate the next event from the equilibrium at t (criterion f), break its batch
+        and solve the equilibrium after it."""
+        p = self.problem
         star = self.locate(t, f, state, work)
         # the equilibrium just before the break: the intact-branch point of the event
         self.before_break = (star, p.load_stress())
@@ -88,22 +165,39 @@ class EventControl:
         return star, stats
 
     def failed(self) -> None:
-        pass
+        """A failed dissipation-controlled step is retried with half its tau; below the
+        smallest the run stops."""
+        if not self._bulk_step:
+            return
+        self.tau_scale *= 0.5
+        if self.tau_scale < TAU_SCALE[0]:
+            raise StopRun(f"the dissipation-controlled step fell below its minimum "
+                          f"({TAU_SCALE[0]:g} of loading.dissipation_step): {self._error}")
 
     def accepted(self, stats) -> None:
         self.events += int(bool(stats.broken_new))
         self.snapback = max(self.snapback, self._drop)
         if stats.broken_new and self.onset_located is None:
             self.onset_located = self.before_break[0]
+        if self._bulk_step:
+            self.bulk_steps += 1
+            if stats.staggered <= EASY_ITS:
+                self.tau_scale = min(self.tau_scale * 1.5, TAU_SCALE[1])
+            elif stats.staggered >= HARD_ITS:
+                self.tau_scale = max(self.tau_scale * 0.5, TAU_SCALE[0])
 
     def state(self) -> dict:
         return {"snapback": self.snapback, "events": self.events,
-                "onset_located": self.onset_located}
+                "onset_located": self.onset_located, "bulk_steps": self.bulk_steps,
+                "tau_scale": self.tau_scale, "slope": self.bulk.slope}
 
     def restore_state(self, s: dict) -> None:
         self.snapback = float(s.get("snapback", 0.0))
         self.events = int(s.get("events", 0))
         self.onset_located = s.get("onset_located")
+        self.bulk_steps = int(s.get("bulk_steps", 0))
+        self.tau_scale = float(s.get("tau_scale", 1.0))
+        self.bulk.slope = s.get("slope")
 
     # the driver's onset columns ------------------------------------------------------------
     onset_located = None      # the load of the first event (located by construction)

@@ -38,6 +38,7 @@ class StepStats:
     failure_passes: list = field(default_factory=list)
     dd: list = field(default_factory=list)
     converged: bool = False
+    stopped: bool = False      # ended early by the caller's `stop` test (not converged)
 
     def add_work(self, other: "StepStats") -> None:
         """Count the iterations of another solve of the same step (a path control that
@@ -67,7 +68,10 @@ class AlternateMinimisation:
         return cls(disp, dmg, tol=sp.staggered_tol, max_it=sp.staggered_max_it,
                    acceleration=sp.acceleration, omega=sp.overrelax, depth=sp.anderson_depth)
 
-    def solve(self) -> StepStats:
+    def solve(self, stop=None) -> StepStats:
+        """The staggered solve at the current load. `stop`: a test called after every
+        damage update; when it returns True the loop ends there, not converged, with
+        `stopped` set (a path control that watches the dissipation of a trial step)."""
         st = StepStats()
         disp, dmg = self.disp, self.dmg
         n0 = disp.solver.stats["newton"]
@@ -112,9 +116,12 @@ class AlternateMinimisation:
                 dmg.x.setArray(mixed)
                 self._clip(mapped)
             st.dd.append(dd)
+            if stop is not None and stop():
+                st.stopped = True
+                break
         st.newton = disp.solver.stats["newton"] - n0
         st.linear = disp.solver.stats["linear"] - l0
-        if not st.converged:
+        if not st.converged and not st.stopped:
             raise SolverError("staggered loop", "max iterations",
                               f"{self.max_it} iterations, last damage change "
                               f"{st.dd[-1] if st.dd else float('nan'):.3g} > {self.tol:g}")

@@ -1,0 +1,180 @@
+"""Dissipation-controlled steps of bulk fracture (solvers/dissipation_step.py,
+loading.control = "dissipation").
+
+1. Against a closed form: a damaging bar (local AT2, history) in series with an elastic
+   spring, loaded by the total displacement t. Long springs make it snap back. For a
+   prescribed dissipation the damage, the load and the force follow in closed form, so
+   the step's load and state are checked exactly, on the rising and on the falling
+   branch.
+2. On the single-fiber cell (coarse): the matrix crack after the kink is traced (the load
+   falls while the stress drops), every step converged, the energy balance closes to
+   1e-3 at every step with the variational AT2 (irreversibility by bounds), and a restart
+   in the middle of the dissipation-controlled stretch continues the same path.
+"""
+import csv
+import json
+import math
+import os
+
+import numpy as np
+import pytest
+from petsc4py import PETSc
+
+from pfpetsc.problem.run import run_scene
+from pfpetsc.scene import load_scene
+from pfpetsc.scene.params import Params
+from pfpetsc.solvers.dissipation_step import DissipationStep
+from test_event_control import _StopAt, rows_of
+
+GC, ELL, KE = 1.0, 0.5, 10.0       # fracture toughness, length, bar stiffness (unit area)
+
+
+class Bar:
+    """The bar and its spring: the primitives DissipationStep drives."""
+
+    def __init__(self, ks):
+        self.ks = ks
+        self.t = 0.0
+        self.d = 0.0
+        self.e = 0.0                # the bar's strain
+        self.h_acc = 0.0            # accepted history of psi
+        self.updates = 0
+
+    def g(self):
+        return (1.0 - self.d) ** 2
+
+    def solve_u_frozen(self, t):
+        # series springs: force F = t / (1/ks + 1/(g ke)); the bar's strain F / (g ke)
+        self.t = t
+        f = t / (1.0 / self.ks + 1.0 / (self.g() * KE))
+        self.e = f / (self.g() * KE)
+        return 1, 1
+
+    def damage_update(self, scale=1.0):
+        psi = 0.5 * KE * self.e ** 2 * scale
+        h = max(self.h_acc, psi)
+        old, self.d = self.d, 2.0 * h / (GC / ELL + 2.0 * h)   # the local AT2 minimiser
+        self.updates += 1
+        return abs(self.d - old)
+
+    def bulk_dissipation(self):
+        return GC / (2.0 * ELL) * self.d ** 2
+
+    def accept(self):
+        self.h_acc = max(self.h_acc, 0.5 * KE * self.e ** 2)
+
+
+def exact(dissipation, ks):
+    """(d, load, force) of the equilibrium whose dissipation is `dissipation` (loading)."""
+    d = math.sqrt(2.0 * ELL * dissipation / GC)
+    h = GC * d / (2.0 * ELL * (1.0 - d))     # the history that gives d
+    e = math.sqrt(2.0 * h / KE)
+    g = (1.0 - d) ** 2
+    force = g * KE * e
+    return d, force * (1.0 / ks + 1.0 / (g * KE)), force
+
+
+@pytest.mark.parametrize("ks", [100.0, 0.5])
+def test_a_dissipation_step_meets_the_closed_form_of_a_softening_bar(ks):
+    """ks = 100: a stiff spring, the load rises with the damage at every step; ks = 0.5: a
+    compliant one, the load rises, then falls past d = 0.3 (snap-back: the displacement
+    that holds the bar decreases)."""
+    bar = Bar(ks)
+    d, t, _ = exact(0.05 ** 2, ks)              # the accepted state at d = 0.05
+    bar.d, bar.t = d, t
+    bar.solve_u_frozen(t)
+    bar.accept()
+    step = DissipationStep(bar, tol=1e-10, max_it=300)
+    loads, tau = [t], 0.04
+    for _ in range(12):
+        d_before = bar.bulk_dissipation()
+        t, st = step.solve(t, tau)
+        bar.accept()
+        assert st.converged and st.staggered >= 2
+        assert abs(bar.bulk_dissipation() - d_before - tau) <= step.rtol * tau
+        d, load, force = exact(bar.bulk_dissipation(), ks)
+        assert bar.d == pytest.approx(d, rel=1e-8)
+        assert t == pytest.approx(load, rel=1e-8)
+        assert bar.g() * KE * bar.e == pytest.approx(force, rel=1e-8)
+        loads.append(t)
+    falls = np.diff(loads) < 0
+    assert bar.d > 0.6
+    if ks > 1:
+        assert not falls.any()
+    else:
+        assert not falls[0] and falls[-4:].all()
+
+
+def test_an_unreachable_dissipation_stops_with_a_solver_error():
+    """With the bar fully broken no load dissipates more: the step says so, it does not
+    return a state."""
+    from pfpetsc.solvers.petsc_opts import SolverError
+
+    class Saturated(Bar):
+        def bulk_dissipation(self):
+            return 0.0
+
+    bar = Saturated(100.0)
+    with pytest.raises(SolverError, match="not satisfiable"):
+        DissipationStep(bar, tol=1e-10, max_it=50).solve(0.2, 0.01)
+
+
+CELL = ["mesh.h_fine=0.003", "loading.control=dissipation", "output.every=1",
+        "output.checkpoint_every=1000", "output.fields=false", "output.plots=false"]
+
+
+def cell(*extra):
+    return Params.from_scene(load_scene(None, CELL + list(extra)))
+
+
+@pytest.fixture(scope="module")
+def traced(tmp_path_factory):
+    out = {}
+    for k in ("history", "bounds"):
+        out[k] = str(tmp_path_factory.mktemp(k))
+        assert run_scene(cell(f"model.irreversibility={k}"), out[k], verbosity=0,
+                         comm=PETSc.COMM_SELF) == 0
+    return out
+
+
+@pytest.mark.parametrize("kind", ["history", "bounds"])
+def test_the_matrix_crack_is_traced_and_every_step_converged(traced, kind):
+    hist = rows_of(traced[kind], "history.csv")
+    s = json.load(open(os.path.join(traced[kind], "summary.json")))
+    assert all(int(r["converged"]) == 1 for r in hist)
+    assert s["dissipation_steps"] > 5
+    strain = np.array([float(r["strain_x"]) for r in hist])
+    stress = np.array([float(r["stress_x"]) for r in hist])
+    ipk = int(np.argmax(stress))
+    # after the peak the crack runs at falling load: the stress falls below a third of
+    # the peak on rows whose strain is below the peak strain (held load would not)
+    fell = (strain[ipk:] < strain[ipk]) & (stress[ipk:] < stress[ipk] / 3)
+    assert fell.any()
+    assert s["stop_reason"] == "stress_drop"
+
+
+def test_the_energy_balance_closes_along_the_traced_path_with_bounds(traced):
+    """Variational AT2 (bounds): W_ext = stored + dissipated to 1e-3 of W at every step,
+    through the debond snap-back and the matrix crack (strain control: 0.5)."""
+    hist = rows_of(traced["bounds"], "history.csv")
+    err = [abs(float(r["energy_balance_error"])) for r in hist]
+    assert max(err) < 1e-3
+
+
+def test_a_restart_inside_the_dissipation_controlled_stretch_gives_the_same_path(
+        traced, tmp_path):
+    ref = rows_of(traced["history"], "history.csv")
+    stress = [float(r["stress_x"]) for r in ref]
+    ipk = int(np.argmax(stress))
+    cut = ipk + 4                  # four steps into the traced matrix crack
+    assert float(ref[cut]["strain_x"]) < float(ref[ipk]["strain_x"])
+    p = cell("model.irreversibility=history", "output.checkpoint_every=1")
+    out = str(tmp_path / "cut")
+    with pytest.raises(KeyboardInterrupt):
+        run_scene(p, out, verbosity=0, comm=PETSc.COMM_SELF, extra_observers=[_StopAt(cut)])
+    assert run_scene(p, out, restart=True, verbosity=0, comm=PETSc.COMM_SELF) == 0
+    got = rows_of(out, "history.csv")
+    assert len(got) == len(ref)
+    for a, b in zip(ref, got):
+        assert float(b["strain_x"]) == pytest.approx(float(a["strain_x"]), rel=1e-6)
+        assert float(b["stress_x"]) == pytest.approx(float(a["stress_x"]), rel=1e-6)
