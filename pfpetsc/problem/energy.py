@@ -20,8 +20,8 @@ a running crack is traced by dissipation-controlled steps, so it closes there to
 trapezoidal error, with the variational AT2/AT1 (`model.irreversibility = "bounds"`). The
 history field (Miehe) is not variational: where the load falls the history stays above
 the driving energy and the damage it drives dissipates more than the stored energy
-released (measured: -1.1 % of W at the end of the coarse default scene, the same with half
-the dissipation per step; -3 % at the paper's resolution).
+released (measured: -0.9 % of W at the end of the coarse default scene, -1.16 % with tau
+and tau/2 alike in an earlier variant; -2.8 % at the paper's resolution).
 """
 from __future__ import annotations
 

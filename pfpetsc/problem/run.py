@@ -57,9 +57,10 @@ class Run:
         say = (lambda msg: print(f"  {msg}", flush=True)) \
             if self.rank == 0 and self.verbosity > 1 else None
         self.controller = StepController(lp.initial_step, lp.min_step, lp.max_step)
-        sp = self.params.solver
+        solver = self.params.solver
         self.path = EventControl(sim, lp.onset_tol, log=say, tau=lp.dissipation_step,
-                                 stag_tol=sp.staggered_tol, max_it=sp.staggered_max_it) \
+                                 stag_tol=solver.staggered_tol,
+                                 max_it=solver.staggered_max_it) \
             if lp.control == "dissipation" \
             else StrainControl(sim, lp.onset_refine, lp.onset_tol, log=say)
         self.stepper = Stepper(self.controller, self.path, sim.save, sim.restore, log=say)

@@ -35,10 +35,10 @@ The problem it drives (problem/simulation.py) provides `solve_frozen(load) -> St
 (a staggered solve at `load` with no interface point allowed to break), `intact_max()`
 (the largest criterion of the intact points, collective), `break_batch(tie, most) -> int`,
 `load_stress()` (the stress conjugate to the load, collective),
-`accounted_energy(waypoint=False)`, `elastic_energy()`, `bulk_cracks()`, those of
-DissipationStep, (stored + dissipated energy, collective; with waypoint
+`accounted_energy(waypoint=False)` (stored + dissipated energy, collective; with waypoint
 the state is on the step's path for the external work), `book_released(e)` (add e
-to the interface dissipation) and `restore(state)`.
+to the interface dissipation), `restore(state)`, `elastic_energy()`, `bulk_cracks()` and
+what DissipationStep drives.
 
 Energy: an event happens at a held load, so no external work is done in it; the drop of
 the stored energy (elastic, interface, bulk fracture) beyond the cohesive energy the broken
@@ -57,7 +57,7 @@ BATCH_TIE = 1e-6       # points within this relative distance of the largest cri
 TAU_SCALE = (1e-3, 4.0)  # tau relative to its nominal value: the range of its adaptation
 # tau grows by 1.5 after a dissipation-controlled step of at most EASY_ITS staggered
 # iterations and halves after one of HARD_ITS or more (measured at the paper's resolution:
-# the count stays near 30 whatever tau, so a single target would only shrink it)
+# 30-80 iterations per step whatever tau; a single target count of 30 only shrank tau)
 EASY_ITS, HARD_ITS = 60, 150
 
 
