@@ -35,8 +35,8 @@ ROOT_MAX_EVALS = 60    # damage updates of one root search at most
 FIRST_STEP = 0.2       # first trial of log s when no slope is known (load x 1.105)
 MAX_FIRST = 2.0        # largest first trial of |log s| (load x 2.7)
 MAX_LOG_SCALE = 40.0   # |log s| searched at most (the load within a factor 5e8)
-MAX_ITS = 300          # iterations of one step at most (measured: converged steps take
-                       # 4-71; one that cycled for 2000 converged in 25 with half tau)
+MAX_ITS = 300          # iterations of one step at most (measured: converged steps took
+                       # 4-130; one that cycled for 2000 converged in 25 with half tau)
 
 
 class DissipationStep:
@@ -115,7 +115,7 @@ class DissipationStep:
                 if hi is not None and side == 1 and lo is not None:
                     lo = (lo[0], lo[1] / 2)
                 hi, side = (x, gx), 1
-            if lo is None:                   # no damage yet below: lower the load more
+            if lo is None:                   # too much dissipation: lower the load more
                 x = hi[0] - 2.0 * abs(step)
                 step *= 2.0
             elif hi is None:                 # not enough: raise it more
