@@ -32,12 +32,15 @@ GC, ELL, KE = 1.0, 0.5, 10.0       # fracture toughness, length, bar stiffness (
 class Bar:
     """The bar and its spring: the primitives DissipationStep drives."""
 
+    comm = PETSc.COMM_SELF
+
     def __init__(self, ks):
         self.ks = ks
         self.t = 0.0
         self.d = 0.0
         self.e = 0.0                # the bar's strain
         self.h_acc = 0.0            # accepted history of psi
+        self.d_acc = 0.0
         self.updates = 0
 
     def g(self):
@@ -60,8 +63,16 @@ class Bar:
     def bulk_dissipation(self):
         return GC / (2.0 * ELL) * self.d ** 2
 
+    def damage_values(self):
+        return np.array([self.d])
+
+    def set_damage_values(self, values, mapped):
+        # within [accepted d, 1], widened to hold the plain update (Simulation's rule)
+        self.d = float(np.clip(values[0], min(mapped[0], self.d_acc), max(mapped[0], 1.0)))
+
     def accept(self):
         self.h_acc = max(self.h_acc, 0.5 * KE * self.e ** 2)
+        self.d_acc = self.d
 
 
 def exact(dissipation, ks):
@@ -74,21 +85,22 @@ def exact(dissipation, ks):
     return d, force * (1.0 / ks + 1.0 / (g * KE)), force
 
 
+@pytest.mark.parametrize("depth", [0, 5])
 @pytest.mark.parametrize("ks", [100.0, 0.5])
-def test_a_dissipation_step_meets_the_closed_form_of_a_softening_bar(ks):
+def test_a_dissipation_step_meets_the_closed_form_of_a_softening_bar(ks, depth):
     """ks = 100: a stiff spring, the load rises with the damage at every step; ks = 0.5: a
     compliant one, the load rises, then falls past d = 0.3 (snap-back: the displacement
-    that holds the bar decreases)."""
+    that holds the bar decreases). Plain and Anderson-mixed iterations."""
     bar = Bar(ks)
     d, t, _ = exact(0.05 ** 2, ks)              # the accepted state at d = 0.05
     bar.d, bar.t = d, t
     bar.solve_u_frozen(t)
     bar.accept()
-    step = DissipationStep(bar, tol=1e-10, max_it=300)
+    step = DissipationStep(bar, tol=1e-10, max_it=300, depth=depth)
     loads, tau = [t], 0.04
     for _ in range(12):
         d_before = bar.bulk_dissipation()
-        t, st = step.solve(t, tau)
+        t, st = step.solve(t, tau, d_before)
         bar.accept()
         assert st.converged and st.staggered >= 2
         assert abs(bar.bulk_dissipation() - d_before - tau) <= step.rtol * tau
@@ -116,7 +128,7 @@ def test_an_unreachable_dissipation_stops_with_a_solver_error():
 
     bar = Saturated(100.0)
     with pytest.raises(SolverError, match="not satisfiable"):
-        DissipationStep(bar, tol=1e-10, max_it=50).solve(0.2, 0.01)
+        DissipationStep(bar, tol=1e-10, max_it=50).solve(0.2, 0.01, 0.0)
 
 
 CELL = ["mesh.h_fine=0.003", "loading.control=dissipation", "output.every=1",

@@ -60,7 +60,9 @@ class Run:
         solver = self.params.solver
         self.path = EventControl(sim, lp.onset_tol, log=say, tau=lp.dissipation_step,
                                  stag_tol=solver.staggered_tol,
-                                 max_it=solver.staggered_max_it) \
+                                 max_it=solver.staggered_max_it,
+                                 depth=solver.anderson_depth
+                                 if solver.acceleration == "anderson" else 0) \
             if lp.control == "dissipation" \
             else StrainControl(sim, lp.onset_refine, lp.onset_tol, log=say)
         self.stepper = Stepper(self.controller, self.path, sim.save, sim.restore, log=say)

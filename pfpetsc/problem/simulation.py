@@ -210,6 +210,20 @@ class Simulation:
         the load sqrt(scale) times the current one); the L-inf change of d."""
         return self.dmg.solve(scale)
 
+    def damage_values(self) -> np.ndarray:
+        """A copy of this rank's owned damage values."""
+        return self.dmg.x.getArray(readonly=True).copy()
+
+    def set_damage_values(self, values: np.ndarray, mapped: np.ndarray) -> None:
+        """Set this rank's owned damage values (a mixed iterate), kept within the bounds of
+        irreversibility widened to contain `mapped`, the plain update's values (as
+        AlternateMinimisation._clip)."""
+        dmg = self.dmg
+        lo = np.minimum(mapped, dmg.lb.getArray(readonly=True))
+        up = np.maximum(mapped, dmg.ub.getArray(readonly=True))
+        dmg.x.setArray(np.clip(values, lo, up))
+        dmg._local(dmg.x)
+
     def bulk_cracks(self) -> bool:
         """Whether there is a cracking bulk material."""
         return self.dmg is not None

@@ -9,24 +9,35 @@ damage update of every load. An iteration of the step:
 - the u-solve at the current load t and damage;
 - the damage update at s = 1; if the bulk dissipation of the step, D(d) - D_0, is within
   rtol = min(TAU_RTOL, the staggered tolerance) of tau the load stays; otherwise the
-  root s of g(s) = D(d(s)) - D_0 - tau, each evaluation one damage update with the driving energy times s (g increases with s: more
-  driving energy, more damage, for the history solve and the bounded solve alike; g(0) =
-  -tau), by the Illinois form of regula falsi on log s, and t <- t sqrt(s).
+  root s of g(s) = D(d(s)) - D_0 - tau, each evaluation one damage update with the
+  driving energy times s (g increases with s: more driving energy, more damage, for the
+  history solve and the bounded solve alike; g(0) = -tau), by the Illinois form of
+  regula falsi on log s, and t <- t sqrt(s).
+With `depth` > 0 the map (d, log t) -> (its update, log t + log s / 2) is Anderson-mixed
+(staggered.Anderson, restarted when the damage change stops falling; the mixed d kept
+within the bounds): on the coarse default scene it cut the iterations of a step from
+14-27 to 6-8 (the run's staggered iterations 1123 -> 924, 12.2 -> 9.5 s). The iteration
+starts from the current state, which need not be an equilibrium: event control hands over
+the plain step's last iterate (from the accepted state the first root, with the u of the
+uncracked state, put the load 45 % too high).
 It has converged when an iteration kept the load and changed d by less than the staggered
 tolerance; the step ends with the u-solve at that d (the convergence test of the plain
 staggered solve), so it is a converged equilibrium, and its dissipation is tau within
 rtol. Where a plain step at held load jumps (the crack snaps back), this one
 lowers the load instead: the snap-back is traced.
 
-The problem it drives provides `solve_u_frozen(load) -> (newton, linear its)`, `damage_update(scale)
--> L-inf change of d`, and `bulk_dissipation()` (collective).
+The problem it drives provides `solve_u_frozen(load) -> (newton, linear its)`,
+`damage_update(scale) -> L-inf change of d`, `bulk_dissipation()` (collective),
+`damage_values()`, `set_damage_values(values, mapped)` and `comm`.
 """
 from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from .petsc_opts import SolverError
-from .staggered import StepStats
+from .staggered import Anderson, StepStats
 
 TAU_RTOL = 1e-2        # relative tolerance of the dissipation constraint, at most (it is
                        # also at most the staggered tolerance: a wider band lets the
@@ -40,32 +51,57 @@ MAX_ITS = 300          # iterations of one step at most (measured: converged ste
 
 
 class DissipationStep:
-    def __init__(self, problem, tol: float, max_it: int):
+    def __init__(self, problem, tol: float, max_it: int, depth: int = 0):
+        """`depth`: Anderson mixing of that depth on (d, log t), 0 for none."""
         self.problem = problem
         self.tol = float(tol)          # the staggered tolerance on the damage change
         self.max_it = min(int(max_it), MAX_ITS)
         self.rtol = min(TAU_RTOL, self.tol)
         self.slope = None              # d g / d log s of the last root search
+        self.anderson = Anderson(depth, problem.comm.tompi4py()) if depth else None
+        self._rank0 = problem.comm.getRank() == 0
 
-    def solve(self, t: float, tau: float) -> tuple[float, StepStats]:
-        """From the accepted equilibrium at load t (the current state): the load and the
-        equilibrium where the bulk has dissipated `tau` more. Raises SolverError."""
+    def solve(self, t: float, tau: float, d0: float) -> tuple[float, StepStats]:
+        """The load and the equilibrium where the bulk has dissipated `tau` more than the
+        accepted state's `d0`, starting from the current state at load t (any iterate:
+        the accepted state, or the plain step's last one). Raises SolverError."""
         p = self.problem
-        d0 = p.bulk_dissipation()
         st = StepStats()
+        aa = self.anderson
+        if aa is not None:
+            aa.reset()
+        last = None
         for it in range(1, self.max_it + 1):
             self._u_solve(t, st)
             st.staggered = it
+            before = p.damage_values() if aa is not None else None
             dd = p.damage_update(1.0)
             st.damage_its += 1
             g = p.bulk_dissipation() - d0 - tau
+            s = 1.0
             if abs(g) <= self.rtol * tau:
                 if dd < self.tol:
                     break
+            else:
+                s, evals = self._root(g, d0, tau)
+                st.damage_its += evals
+            if aa is None:
+                t *= math.sqrt(s)
                 continue
-            s, evals = self._root(g, d0, tau)
-            st.damage_its += evals
-            t *= math.sqrt(s)
+            # Anderson mixing of the map (d, log t) -> (its update, log t + log s / 2),
+            # restarted when the damage change stops falling (as in staggered.py)
+            if last is not None and dd > 0.9 * last:
+                aa.reset()
+            last = dd
+            x = math.log(t)
+            mapped = p.damage_values()
+            tail = [x] if self._rank0 else []
+            mixed = aa.update(np.concatenate([before, tail]),
+                              np.concatenate([mapped, [x + 0.5 * math.log(s)]
+                                              if self._rank0 else []]))
+            x_new = mixed[-1] if self._rank0 else 0.0
+            t = math.exp(p.comm.tompi4py().bcast(x_new, root=0))
+            p.set_damage_values(mixed[:len(mapped)], mapped)
         else:
             raise SolverError("dissipation-controlled step", "max iterations",
                               f"{self.max_it} iterations at load {t:.6g}, tau {tau:.3g}")

@@ -63,15 +63,16 @@ EASY_ITS, HARD_ITS = 60, 150
 
 class EventControl:
     def __init__(self, problem, tol: float, log=None, tau: float | None = None,
-                 stag_tol: float = 1e-3, max_it: int = 2000):
+                 stag_tol: float = 1e-3, max_it: int = 2000, depth: int = 0):
         """`tau`: the bulk dissipation a plain step may have, relative to the elastic
         energy stored at its start, before it is replaced by a dissipation-controlled
-        step (None: the bulk is never dissipation controlled)."""
+        step (None: the bulk is never dissipation controlled); `depth`: the Anderson
+        depth of that step's iteration (0: none)."""
         self.problem = problem
         self.tol = float(tol)          # relative precision of an event's load
         self.log = log or (lambda msg: None)
         self.tau = None if tau is None else float(tau)
-        self.bulk = DissipationStep(problem, stag_tol, max_it)
+        self.bulk = DissipationStep(problem, stag_tol, max_it, depth)
         self.tau_scale = 1.0           # adapted to the iterations of the bulk steps
         self.snapback = 0.0            # the largest decrease of the load between steps
         self.events = 0
@@ -95,14 +96,16 @@ class EventControl:
         try:
             if f < 1.0 - self.tol:
                 t = target
-                tau, stop = self._watch()
+                tau, d0, stop = self._watch()
                 stats = p.solve_frozen(t, stop)
                 if stats.stopped:
-                    # the plain step dissipates too much in the bulk: control the load by it
+                    # the plain step dissipates too much in the bulk: control the load by
+                    # it, from the plain step's last iterate (measured from the accepted
+                    # state instead: the first root, with u of the uncracked state, put the
+                    # load 45 % too high, and the iteration spent half its steps coming back)
                     work.add_work(stats)
-                    p.restore(state)
                     self._bulk_step = True
-                    t, stats = self.bulk.solve(load, tau)
+                    t, stats = self.bulk.solve(t, tau, d0)
                     if t > target:
                         # the plain step's iterates overshot tau, its equilibrium would not
                         # have: it is the step after all (the load never rises by more than
@@ -128,20 +131,21 @@ class EventControl:
             raise
 
     def _watch(self):
-        """(tau, the trial's stop test: its bulk dissipation exceeds tau) at the accepted
-        state; (None, None) when the bulk is not dissipation controlled. tau is relative
+        """(tau, the bulk dissipation now, the trial's stop test: its bulk dissipation
+        exceeds tau) at the accepted state; Nones when the bulk is not dissipation
+        controlled. tau is relative
         to the elastic energy stored now: as a crack runs the stored energy falls and the
         steps get finer where the path needs it (measured with tau relative to the
         largest energy of the run instead: the last ligament broke in one step, and that
         step put 2.4 % of W into the balance error)."""
         p = self.problem
         if self.tau is None or not p.bulk_cracks():
-            return None, None
+            return None, None, None
         tau = self.tau_scale * self.tau * p.elastic_energy()
         if not tau > 0.0:
-            return None, None
+            return None, None, None
         d0 = p.bulk_dissipation()
-        return tau, lambda: p.bulk_dissipation() - d0 > tau
+        return tau, d0, lambda: p.bulk_dissipation() - d0 > tau
 
     def _event(self, load, t, f, state, work):
         """Locate the next event from the equilibrium at t (criterion f), break its batch
