@@ -78,7 +78,7 @@ def read_checkpoint(folder, mesh_counts, arrays=("u", "broken", "closed"),
 def _check_shapes(path, snap, mesh_counts) -> None:
     """Every field has the rows of the mesh it belongs to, and finite values."""
     n, m, k = (int(c) for c in mesh_counts)
-    rows = {"u": n, "d": n, "history": m, "broken": k, "closed": k}
+    rows = {"u": n, "d": n, "d_prev": n, "history": m, "broken": k, "closed": k}
     for name, a in snap["arrays"].items():
         want = rows.get(name)
         if want is not None and (a.ndim == 0 or a.shape[0] != want):

@@ -51,6 +51,11 @@ class Simulation:
         # the x-displacement of the right edge per unit eps_xx (history's delta_x)
         self.half_cell = self.geometry.cell.xmax - self.geometry.cell.origin[0]
         self.ledger = EnergyLedger(self.disp, self.dmg)
+        # the state before the last accepted step (its load, its damage): a predictor
+        self._load_prev = self._load_acc = 0.0
+        self._d_prev = self.dmg.x.duplicate() if self.dmg is not None else None
+        if self._d_prev is not None:
+            self._d_prev.zeroEntries()
         self._damage_fiber = self._nearest_fiber()
 
     # state ------------------------------------------------------------------------------
@@ -92,7 +97,13 @@ class Simulation:
             out["d"] = gather_vertex_field(lm, self.dmg.D.vertex_values(d.d))
             out["history"] = gather_cell_field(lm, hist)
         mc = self.comm.tompi4py()
-        scalars = {"load": d.load, "dissipated": mc.allreduce(d.dissipated)}
+        scalars = {"load": d.load, "dissipated": mc.allreduce(d.dissipated),
+                   "load_prev": self._load_prev}
+        if self.dmg is not None:
+            prev = self.dmg.D.local_vec()
+            self.dmg.D.dm.globalToLocal(self._d_prev, prev,
+                                        addv=PETSc.InsertMode.INSERT_VALUES)
+            out["d_prev"] = gather_vertex_field(lm, self.dmg.D.vertex_values(prev.getArray()))
         out["free_strain"] = d.free_strain.copy()
         return None if mc.Get_rank() else {"arrays": out, "scalars": scalars}
 
@@ -123,6 +134,14 @@ class Simulation:
             dmg._local(dmg.x)
             dmg.history = np.asarray(a["history"])[lm.tri_source][dmg.cells].copy()
             dmg.commit()
+            # checkpoints from before the predictor: no previous state (no prediction)
+            prev = np.asarray(a.get("d_prev", a["d"]))
+            prev = prev.reshape(len(prev), -1)[:, 0]
+            ploc = dmg.D.local_vec()
+            ploc.getArray()[dmg.D.vdof[md, 0]] = prev[vs[md]]
+            dmg.D.to_global(ploc, self._d_prev, add=False)
+        self._load_acc = d.load
+        self._load_prev = float(sc.get("load_prev", d.load))
 
     def fresh_preconditioners(self) -> None:
         """Rebuild the u- and d-preconditioners at their next solve, as a run restarted
@@ -156,10 +175,18 @@ class Simulation:
         self.disp.set_load(load)
 
     def accept(self) -> None:
-        """The step is accepted: freeze history/bounds, book the external work."""
+        """The step is accepted: freeze history/bounds, book the external work; keep the
+        load and damage of the state before it (last_step)."""
         if self.dmg is not None:
+            self.dmg.lb.copy(self._d_prev)
             self.dmg.commit()
+        self._load_prev, self._load_acc = self._load_acc, self.disp.load
         self.ledger.accept()
+
+    def last_step(self) -> tuple[float, np.ndarray]:
+        """(load change, this rank's owned damage change) of the last accepted step."""
+        return (self._load_acc - self._load_prev,
+                self.dmg.x.getArray(readonly=True) - self._d_prev.getArray(readonly=True))
 
     def can_debond(self) -> bool:
         """Collective: whether any interface point can break (breakable, and there is an

@@ -80,6 +80,7 @@ class EventControl:
         self._drop = 0.0               # the load decrease of the step in progress
         self._bulk_step = False        # the step in progress is dissipation controlled
         self._error = None
+        self._last_bulk = False        # the last accepted step was dissipation controlled
         self.before_break = None       # (load, stress) of the last event before its break
 
     # PathControl ---------------------------------------------------------------------------
@@ -97,7 +98,18 @@ class EventControl:
             if f < 1.0 - self.tol:
                 t = target
                 tau, d0, stop = self._watch()
-                stats = p.solve_frozen(t, stop)
+                if self._last_bulk and tau is not None:
+                    # inside a running crack: predict along the path (the last step's
+                    # changes of load and damage), correct by the dissipation constraint
+                    # (measured, coarse default scene: 679 staggered iterations in all
+                    # against 924 with a plain trial step first)
+                    dt, dd = p.last_step()
+                    base = p.damage_values()
+                    p.set_damage_values(base + dd, base)
+                    t = load + dt
+                    stats = StepStats(stopped=True)
+                else:
+                    stats = p.solve_frozen(t, stop)
                 if stats.stopped:
                     # the plain step dissipates too much in the bulk: control the load by
                     # it, from the plain step's last iterate (measured from the accepted
@@ -183,6 +195,7 @@ class EventControl:
         self.snapback = max(self.snapback, self._drop)
         if stats.broken_new and self.onset_located is None:
             self.onset_located = self.before_break[0]
+        self._last_bulk = self._bulk_step
         if self._bulk_step:
             self.bulk_steps += 1
             if stats.staggered <= EASY_ITS:
@@ -193,7 +206,8 @@ class EventControl:
     def state(self) -> dict:
         return {"snapback": self.snapback, "events": self.events,
                 "onset_located": self.onset_located, "bulk_steps": self.bulk_steps,
-                "tau_scale": self.tau_scale, "slope": self.bulk.slope}
+                "tau_scale": self.tau_scale, "slope": self.bulk.slope,
+                "last_bulk": self._last_bulk}
 
     def restore_state(self, s: dict) -> None:
         self.snapback = float(s.get("snapback", 0.0))
@@ -202,6 +216,7 @@ class EventControl:
         self.bulk_steps = int(s.get("bulk_steps", 0))
         self.tau_scale = float(s.get("tau_scale", 1.0))
         self.bulk.slope = s.get("slope")
+        self._last_bulk = bool(s.get("last_bulk", False))
 
     # the driver's onset columns ------------------------------------------------------------
     onset_located = None      # the load of the first event (located by construction)
