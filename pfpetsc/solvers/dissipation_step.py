@@ -18,8 +18,9 @@ With `depth` > 0 the map (d, log t) -> (its update, log t + log s / 2) is Anders
 within the bounds): on the coarse default scene it cut the iterations of a step from
 14-27 to 6-8 (the run's staggered iterations 1123 -> 924, 12.2 -> 9.5 s). The iteration
 starts from the current state, which need not be an equilibrium: event control hands over
-the plain step's last iterate (from the accepted state the first root, with the u of the
-uncracked state, put the load 45 % too high).
+the plain step's last iterate, or inside a running crack a predictor along the path (from
+the accepted state itself the first root, with the u of the uncracked state, put the load
+45 % too high).
 It has converged when an iteration kept the load and changed d by less than the staggered
 tolerance; the step ends with the u-solve at that d (the convergence test of the plain
 staggered solve), so it is a converged equilibrium, and its dissipation is tau within

@@ -26,10 +26,13 @@ exceeds tau = tau_scale * `tau` times the elastic energy stored at its start, it
 abandoned and replaced by a dissipation-controlled step (dissipation_step.py) that
 dissipates tau at the load the constraint fixes (lower than the accepted one where the
 crack snaps back; if it is above the plain step's, that plain step is solved after all).
-tau_scale adapts to the iterations of those steps (EASY_ITS, HARD_ITS) and halves on
-a failure; below TAU_SCALE[0] the run stops. So the control switches by itself: strain
-steps while the path is stable, dissipation-controlled ones while a crack runs, back to
-strain steps when the trial steps dissipate little again.
+After a dissipation-controlled step the next one starts from a predictor along the path
+(the last step's changes of load and damage, Simulation.last_step), with no plain trial;
+it is given up for a plain step when the constraint's load would rise by more than the
+controller's increment. tau_scale adapts to the iterations of those steps (EASY_ITS,
+HARD_ITS) and halves on a failure; below TAU_SCALE[0] the run stops. So the control
+switches by itself: plain steps while the path is stable, dissipation-controlled ones while
+a crack runs, back to plain steps when the crack no longer needs them.
 
 The problem it drives (problem/simulation.py) provides `solve_frozen(load) -> StepStats`
 (a staggered solve at `load` with no interface point allowed to break), `intact_max()`
