@@ -190,3 +190,24 @@ def test_a_restart_inside_the_dissipation_controlled_stretch_gives_the_same_path
     for a, b in zip(ref, got):
         assert float(b["strain_x"]) == pytest.approx(float(a["strain_x"]), rel=1e-6)
         assert float(b["stress_x"]) == pytest.approx(float(a["stress_x"]), rel=1e-6)
+
+
+@pytest.mark.mpi
+def test_one_and_all_ranks_trace_the_same_path(tmp_path_factory):
+    """The traced debond and crack (events, dissipation-controlled steps, Anderson on
+    (d, log t) across ranks) on all ranks against each rank alone."""
+    from mpi4py import MPI
+    from scenes import shared_dir
+    world = shared_dir(tmp_path_factory, "traced_world")
+    alone = os.path.join(world + "_self", str(MPI.COMM_WORLD.Get_rank()))
+    p = cell("model.irreversibility=history")
+    assert run_scene(p, world, verbosity=0) == 0
+    assert run_scene(p, alone, verbosity=0, comm=PETSc.COMM_SELF) == 0
+    a, b = rows_of(world, "history.csv"), rows_of(alone, "history.csv")
+    assert [r["step"] for r in a] == [r["step"] for r in b]
+    assert [r["broken_new"] for r in a] == [r["broken_new"] for r in b]
+    for ra, rb in zip(a, b):
+        for k in ("strain_x", "stress_x", "energy_bulk_fracture"):
+            assert float(ra[k]) == pytest.approx(float(rb[k]), rel=1e-5, abs=1e-9)
+    sa = json.load(open(os.path.join(world, "summary.json")))
+    assert sa["dissipation_steps"] > 5 and sa["ranks"] == MPI.COMM_WORLD.Get_size()

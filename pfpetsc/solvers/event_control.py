@@ -62,6 +62,10 @@ TAU_SCALE = (1e-3, 4.0)  # tau relative to its nominal value: the range of its a
 # iterations and halves after one of HARD_ITS or more (measured at the paper's resolution:
 # 30-80 iterations per step whatever tau; a single target count of 30 only shrank tau)
 EASY_ITS, HARD_ITS = 60, 150
+# a dissipation-controlled step may change the load by this fraction at most (it is
+# retried with half tau): where the snap-back is brittle, little is dissipated while the
+# load falls far (measured, n = 1: the whole crack, 64 -> 17 MPa, in one step of tau)
+MAX_LOAD_CHANGE = 0.25
 
 
 class EventControl:
@@ -130,6 +134,11 @@ class EventControl:
                         self._bulk_step = False
                         t = target
                         stats = p.solve_frozen(t)
+                    elif abs(t - load) > MAX_LOAD_CHANGE * load:
+                        raise SolverError("dissipation-controlled step", "too large",
+                                          f"the load changed from {load:.6g} to {t:.6g} "
+                                          f"(more than {MAX_LOAD_CHANGE:g} of it) for "
+                                          f"tau = {tau:.3g}")
                     else:
                         self.log(f"dissipation-controlled step to load {t:.8g} "
                                  f"(tau {tau:.3g})")
@@ -188,6 +197,8 @@ class EventControl:
         smallest the run stops."""
         if not self._bulk_step:
             return
+        # the retry starts from a plain trial, not from the predictor that failed
+        self._last_bulk = False
         self.tau_scale *= 0.5
         if self.tau_scale < TAU_SCALE[0]:
             raise StopRun(f"the dissipation-controlled step fell below its minimum "
