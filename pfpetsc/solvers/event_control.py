@@ -118,10 +118,11 @@ class EventControl:
                 else:
                     stats = p.solve_frozen(t, stop)
                 if stats.stopped:
-                    # the plain step dissipates too much in the bulk: control the load by
-                    # it, from the plain step's last iterate (measured from the accepted
-                    # state instead: the first root, with u of the uncracked state, put the
-                    # load 45 % too high, and the iteration spent half its steps coming back)
+                    # the plain step dissipates too much in the bulk (or a crack runs):
+                    # control the load by it, from the plain step's last iterate or the
+                    # predictor (measured from the accepted state instead: the first root,
+                    # with u of the uncracked state, put the load 45 % too high, and the
+                    # iteration spent half its steps coming back)
                     work.add_work(stats)
                     self._bulk_step = True
                     t, stats = self.bulk.solve(t, tau, d0)
@@ -157,11 +158,10 @@ class EventControl:
     def _watch(self):
         """(tau, the bulk dissipation now, the trial's stop test: its bulk dissipation
         exceeds tau) at the accepted state; Nones when the bulk is not dissipation
-        controlled. tau is relative
-        to the elastic energy stored now: as a crack runs the stored energy falls and the
-        steps get finer where the path needs it (measured with tau relative to the
-        largest energy of the run instead: the last ligament broke in one step, and that
-        step put 2.4 % of W into the balance error)."""
+        controlled. tau is relative to the elastic energy stored now: as a crack runs the
+        stored energy falls and the steps get finer where the path needs it (measured
+        with tau relative to the largest energy of the run instead: the last ligament
+        broke in one step, and that step put 2.4 % of W into the balance error)."""
         p = self.problem
         if self.tau is None or not p.bulk_cracks():
             return None, None, None
