@@ -142,7 +142,8 @@ def test_checkpoint_observer_writes_the_final_run_state(run):
     out, _, s = run
     with h5py.File(os.path.join(out, "checkpoint", "state.h5"), "r") as h5:
         state = RunState.from_json(h5.attrs["run_state"])
-        assert set(h5["arrays"]) == {"u", "d", "history", "broken", "closed", "free_strain"}
+        assert set(h5["arrays"]) == {"u", "d", "d_prev", "history", "broken", "closed",
+                                     "free_strain"}
     assert state.step == s["steps"]
     assert state.results.events == s["events"]
     assert state.results.theta_d == s["debond_angle_deg"]
