@@ -195,7 +195,12 @@ def test_later_defaults_replace_earlier_defaults_but_not_user_values():
 @pytest.mark.mpi
 def test_displacement_solve_same_with_energy_and_backtracking_line_search():
     """Where bt converges, the energy line search gives the same u (1 and 2 ranks), on a
-    nearly broken damage field; each choice also sets its own line-search default."""
+    nearly broken damage field; each choice also sets its own line-search default. The
+    u are compared in the mesh's natural numbering: each problem is distributed anew,
+    and PT-Scotch need not give the same partition twice in one process (measured on 4
+    ranks: 387 against 384 local dofs)."""
+    from mpi4py import MPI
+    from pfpetsc.output.gather import gather_vertex_field
     from test_solver_reuse import _smooth_damage, problem_with_options
 
     opts = PETSc.Options()
@@ -207,13 +212,16 @@ def test_displacement_solve_same_with_energy_and_backtracking_line_search():
         _smooth_damage(P, lm, 0.999)
         P.set_load(0.02)
         assert P.solve() >= 1
-        results[energy] = P.x.copy()
+        results[energy] = gather_vertex_field(lm, P.V.vertex_values(P.u))
         if energy:
             searches = P.solver.linesearch.stats["searches"]
     assert searches > 0  # the energy line search did run
-    w = results[True].copy()
-    w.axpy(-1.0, results[False])
-    assert w.norm() <= 1e-7 * results[False].norm()
+    comm = MPI.COMM_WORLD
+    close = None
+    if comm.Get_rank() == 0:
+        a, b = np.asarray(results[True]), np.asarray(results[False])
+        close = bool(np.linalg.norm(a - b) <= 1e-7 * np.linalg.norm(b))
+    assert comm.bcast(close, root=0)
 
 
 @pytest.mark.mpi
