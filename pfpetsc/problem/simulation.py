@@ -6,7 +6,9 @@ history field, the broken and closed flags of every interface point, the load, t
 energy dissipated by broken points and the free macro strains of a periodic cell.
 `save`/`restore` keep it in memory on each rank (a retried step), `snapshot` /
 `load_snapshot` gather it to rank 0 in the mesh's natural numbering (a checkpoint: a
-restart may use another number of ranks).
+restart may use another number of ranks); the checkpoint also holds the load and damage
+of the state before the last accepted step (`last_step`, the predictor of a
+dissipation-controlled step).
 """
 from __future__ import annotations
 
