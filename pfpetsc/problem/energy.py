@@ -59,10 +59,15 @@ class EnergyLedger:
         self.r, self.u = r, u
         self._via = None
 
+    def elastic(self) -> float:
+        """The stored elastic energy of the bulk (collective)."""
+        d = self.disp
+        return self.mc.allreduce(d.bulk.energies(d.u, d.d))
+
     def energies(self) -> dict:
         d = self.disp
         mc = self.mc
-        el = mc.allreduce(d.bulk.energies(d.u, d.d))
+        el = self.elastic()
         stored = mc.allreduce(d.coh.energy(d.u, d.d, d.broken, d.closed))
         frac = self.dmg.fracture_energy() if self.dmg is not None else 0.0
         diss = mc.allreduce(d.dissipated)

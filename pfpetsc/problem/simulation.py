@@ -12,6 +12,8 @@ dissipation-controlled step).
 """
 from __future__ import annotations
 
+from contextlib import contextmanager
+
 import numpy as np
 from mpi4py import MPI
 from petsc4py import PETSc
@@ -98,14 +100,13 @@ class Simulation:
             hist[self.dmg.cells] = self.dmg.history
             out["d"] = gather_vertex_field(lm, self.dmg.D.vertex_values(d.d))
             out["history"] = gather_cell_field(lm, hist)
-        mc = self.comm.tompi4py()
-        scalars = {"load": d.load, "dissipated": mc.allreduce(d.dissipated),
-                   "load_prev": self._load_prev}
-        if self.dmg is not None:
             prev = self.dmg.D.local_vec()
             self.dmg.D.dm.globalToLocal(self._d_prev, prev,
                                         addv=PETSc.InsertMode.INSERT_VALUES)
             out["d_prev"] = gather_vertex_field(lm, self.dmg.D.vertex_values(prev.getArray()))
+        mc = self.comm.tompi4py()
+        scalars = {"load": d.load, "dissipated": mc.allreduce(d.dissipated),
+                   "load_prev": self._load_prev}
         out["free_strain"] = d.free_strain.copy()
         return None if mc.Get_rank() else {"arrays": out, "scalars": scalars}
 
@@ -128,22 +129,24 @@ class Simulation:
         d.dissipated = float(sc["dissipated"]) if mc.Get_rank() == 0 else 0.0
         if self.dmg is not None:
             dmg = self.dmg
-            dv = np.asarray(a["d"]).reshape(len(a["d"]), -1)[:, 0]
-            md = dmg.D.vertex_mask
-            loc = dmg.dloc.getArray()
-            loc[dmg.D.vdof[md, 0]] = dv[vs[md]]
-            dmg.D.to_global(dmg.dloc, dmg.x, add=False)
+            self._damage_from_natural(a["d"], dmg.dloc, dmg.x)
             dmg._local(dmg.x)
             dmg.history = np.asarray(a["history"])[lm.tri_source][dmg.cells].copy()
             dmg.commit()
             # checkpoints from before the predictor: no previous state (no prediction)
-            prev = np.asarray(a.get("d_prev", a["d"]))
-            prev = prev.reshape(len(prev), -1)[:, 0]
-            ploc = dmg.D.local_vec()
-            ploc.getArray()[dmg.D.vdof[md, 0]] = prev[vs[md]]
-            dmg.D.to_global(ploc, self._d_prev, add=False)
+            self._damage_from_natural(a.get("d_prev", a["d"]), dmg.D.local_vec(),
+                                      self._d_prev)
         self._load_acc = d.load
         self._load_prev = float(sc.get("load_prev", d.load))
+
+    def _damage_from_natural(self, values, loc: PETSc.Vec, g: PETSc.Vec) -> None:
+        """A damage field of a snapshot (natural vertex order) into the global vector g,
+        through the local vector loc."""
+        D = self.dmg.D
+        dv = np.asarray(values).reshape(len(values), -1)[:, 0]
+        md = D.vertex_mask
+        loc.getArray()[D.vdof[md, 0]] = dv[self.lm.vertex_source[md]]
+        D.to_global(loc, g, add=False)
 
     def fresh_preconditioners(self) -> None:
         """Rebuild the u- and d-preconditioners at their next solve, as a run restarted
@@ -198,41 +201,37 @@ class Simulation:
     def intact_criterion(self, load: float) -> float:
         """Largest failure-criterion value of the interface, solved at `load` with the
         interface held intact (collective)."""
+        self.solve_frozen(load)
+        f = self.disp.criterion()
+        return self.comm.tompi4py().allreduce(float(f.max()) if f.size else 0.0, op=MPI.MAX)
+
+    @contextmanager
+    def _frozen_interface(self):
+        """No interface point may break inside (the setting is restored after)."""
         d = self.disp
         keep = d.breakable
         d.breakable = False
         try:
-            self.solve_at(load)
+            yield
         finally:
             d.breakable = keep
-        f = d.criterion()
-        return self.comm.tompi4py().allreduce(float(f.max()) if f.size else 0.0, op=MPI.MAX)
 
     # what event control drives (solvers/event_control.py) ---------------------------------
     def solve_frozen(self, load: float, stop=None):
         """The staggered solve at `load` with no interface point allowed to break (`stop`:
         AlternateMinimisation.solve's early-end test)."""
-        d = self.disp
-        keep = d.breakable
-        d.breakable = False
-        try:
+        with self._frozen_interface():
             return self.solve_at(load, stop)
-        finally:
-            d.breakable = keep
 
     def solve_u_frozen(self, load: float) -> tuple[int, int]:
         """One u-solve at `load` and the current damage, no interface point allowed to
         break; returns its (Newton, linear) iterations."""
-        d = self.disp
-        keep = d.breakable
-        d.breakable = False
-        n0, l0 = d.solver.stats["newton"], d.solver.stats["linear"]
-        try:
+        stats = self.disp.solver.stats
+        n0, l0 = stats["newton"], stats["linear"]
+        with self._frozen_interface():
             self._predict(load)
-            d.solve()
-        finally:
-            d.breakable = keep
-        return d.solver.stats["newton"] - n0, d.solver.stats["linear"] - l0
+            self.disp.solve()
+        return stats["newton"] - n0, stats["linear"] - l0
 
     def damage_update(self, scale: float = 1.0) -> float:
         """One d-solve at the current u with the driving energy times `scale` (the u of
@@ -263,8 +262,7 @@ class Simulation:
 
     def elastic_energy(self) -> float:
         """The stored elastic energy of the bulk now (collective)."""
-        d = self.disp
-        return self.comm.tompi4py().allreduce(d.bulk.energies(d.u, d.d))
+        return self.ledger.elastic()
 
     def intact_max(self) -> float:
         """Largest failure criterion of the intact interface points (collective; 0 when

@@ -103,47 +103,7 @@ class EventControl:
         work = StepStats()
         try:
             if f < 1.0 - self.tol:
-                t = target
-                tau, d0, stop = self._watch()
-                if self._last_bulk and tau is not None:
-                    # inside a running crack: predict along the path (the last step's
-                    # changes of load and damage), correct by the dissipation constraint
-                    # (measured, coarse default scene: 679 staggered iterations in all
-                    # against 924 with a plain trial step first)
-                    dt, dd = p.last_step()
-                    base = p.damage_values()
-                    p.set_damage_values(base + dd, base)
-                    t = load + dt
-                    stats = StepStats(stopped=True)
-                else:
-                    stats = p.solve_frozen(t, stop)
-                if stats.stopped:
-                    # the plain step dissipates too much in the bulk (or a crack runs):
-                    # control the load by it, from the plain step's last iterate or the
-                    # predictor (measured from the accepted state instead: the first root,
-                    # with u of the uncracked state, put the load 45 % too high, and the
-                    # iteration spent half its steps coming back)
-                    work.add_work(stats)
-                    self._bulk_step = True
-                    t, stats = self.bulk.solve(t, tau, d0)
-                    if t > target:
-                        # the plain step's iterates overshot tau, its equilibrium would not
-                        # have: it is the step after all (the load never rises by more than
-                        # the controller's increment)
-                        work.add_work(stats)
-                        p.restore(state)
-                        self._bulk_step = False
-                        t = target
-                        stats = p.solve_frozen(t)
-                    elif abs(t - load) > MAX_LOAD_CHANGE * load:
-                        raise SolverError("dissipation-controlled step", "too large",
-                                          f"the load changed from {load:.6g} to {t:.6g} "
-                                          f"(more than {MAX_LOAD_CHANGE:g} of it) for "
-                                          f"tau = {tau:.3g}")
-                    else:
-                        self.log(f"dissipation-controlled step to load {t:.8g} "
-                                 f"(tau {tau:.3g})")
-                        self._drop = load - t
+                t, stats = self._plain_or_dissipation(load, target, state, work)
                 f = p.intact_max()
                 if f < 1.0:
                     stats.add_work(work)
@@ -154,6 +114,50 @@ class EventControl:
         except SolverError as e:
             self._error = e
             raise
+
+    def _plain_or_dissipation(self, load, target, state, work):
+        """The step to `target` with the interface frozen: plain, or dissipation controlled
+        when the plain one dissipates more than tau in the bulk (then also inside a
+        running crack, from a predictor instead). Returns (load reached, statistics);
+        `work` gets the iterations of what was tried and dropped."""
+        p = self.problem
+        tau, d0, stop = self._watch()
+        if self._last_bulk and tau is not None:
+            # inside a running crack: predict along the path (the last step's changes of
+            # load and damage), correct by the dissipation constraint (measured, coarse
+            # default scene: 679 staggered iterations in all against 924 with a plain
+            # trial step first)
+            dt, dd = p.last_step()
+            base = p.damage_values()
+            p.set_damage_values(base + dd, base)
+            t = load + dt
+        else:
+            stats = p.solve_frozen(target, stop)
+            if not stats.stopped:
+                return target, stats
+            # the plain step dissipates too much in the bulk: control the load by it, from
+            # the plain step's last iterate (measured from the accepted state instead: the
+            # first root, with u of the uncracked state, put the load 45 % too high, and
+            # the iteration spent half its steps coming back)
+            work.add_work(stats)
+            t = target
+        self._bulk_step = True
+        t, stats = self.bulk.solve(t, tau, d0)
+        if t > target:
+            # the plain step's iterates overshot tau, its equilibrium would not have: it is
+            # the step after all (the load never rises by more than the controller's
+            # increment)
+            work.add_work(stats)
+            p.restore(state)
+            self._bulk_step = False
+            return target, p.solve_frozen(target)
+        if abs(t - load) > MAX_LOAD_CHANGE * load:
+            raise SolverError("dissipation-controlled step", "too large",
+                              f"the load changed from {load:.6g} to {t:.6g} (more than "
+                              f"{MAX_LOAD_CHANGE:g} of it) for tau = {tau:.3g}")
+        self.log(f"dissipation-controlled step to load {t:.8g} (tau {tau:.3g})")
+        self._drop = load - t
+        return t, stats
 
     def _watch(self):
         """(tau, the bulk dissipation now, the trial's stop test: its bulk dissipation
