@@ -369,6 +369,11 @@ def test_damage_operator_gradient_and_hessian_match_finite_differences(model):
     # the history right-hand side is minus the gradient at d = 0
     assert np.allclose(op.rhs_history(psi), -op.gradient(np.zeros(n), psi), rtol=0,
                        atol=1e-15 * np.abs(g).max())
+    # the degraded energy's own gradient (the drive's excess, DamageProblem.drive_excess)
+    gd = op.degradation_gradient(d, psi)
+    fd = np.array([(op.energy(d + h * I[i], psi, k)[0] - op.energy(d - h * I[i], psi, k)[0])
+                   / (2 * h) for i in range(n)])
+    assert np.abs(fd - gd).max() < 1e-8 * np.abs(gd).max()
 
 
 @pytest.mark.parametrize("model", ["AT2", "AT1"])

@@ -8,7 +8,7 @@ loading.control = "dissipation").
    branch.
 2. On the single-fiber cell (coarse): the matrix crack after the kink is traced (the load
    falls while the stress drops), every step converged, the energy balance closes to
-   1e-3 at every step with the variational AT2 (irreversibility by bounds), and a restart
+   1e-3 at every step (with the history field's work for the history AT2), and a restart
    in the middle of the dissipation-controlled stretch continues the same path.
 """
 import csv
@@ -131,8 +131,12 @@ def test_an_unreachable_dissipation_stops_with_a_solver_error():
         DissipationStep(bar, tol=1e-10, max_it=50).solve(0.2, 0.01, 0.0)
 
 
+# a checkpoint at every step: a checkpoint renews the solvers' reused factors (so that a
+# restart continues bit for bit), which changes the round-off of what follows, and the
+# traced crack amplifies round-off (below): the restart test compares against a run that
+# renewed them at the same steps
 CELL = ["mesh.h_fine=0.003", "loading.control=dissipation", "output.every=1",
-        "output.checkpoint_every=1000", "output.fields=false", "output.plots=false"]
+        "output.checkpoint_every=1", "output.fields=false", "output.plots=false"]
 
 
 def cell(*extra):
@@ -162,15 +166,36 @@ def test_the_matrix_crack_is_traced_and_every_step_converged(traced, kind):
     # the peak on rows whose strain is below the peak strain (held load would not)
     fell = (strain[ipk:] < strain[ipk]) & (stress[ipk:] < stress[ipk] / 3)
     assert fell.any()
+    # the run ends at the first step after the peak with the stress below 0.3 of it and
+    # either beyond the peak strain or reloading (strain and stress rise) with a secant
+    # below 0.3 of the peak's: not once the broken cell has been reloaded past the peak
+    # strain
     assert s["stop_reason"] == "stress_drop"
+    secant = stress / strain < 0.3 * stress[ipk] / strain[ipk]
+    reload = np.r_[False, (np.diff(strain) > 0) & (np.diff(stress) > 0)] & \
+        np.array([int(r["broken_new"]) == 0 for r in hist], dtype=bool)
+    end = (stress < 0.3 * stress[ipk]) & ((strain > strain[ipk]) | (reload & secant))
+    end[:ipk + 1] = False
+    assert end[-1] and not end[:-1].any()
 
 
-def test_the_energy_balance_closes_along_the_traced_path_with_bounds(traced):
-    """Variational AT2 (bounds): W_ext = stored + dissipated to 1e-3 of W at every step,
-    through the debond snap-back and the matrix crack (strain control: 0.5)."""
-    hist = rows_of(traced["bounds"], "history.csv")
+@pytest.mark.parametrize("kind", ["history", "bounds"])
+def test_the_energy_balance_closes_along_the_traced_path(traced, kind):
+    """W_ext + W_drive = stored + dissipated to 1e-3 of W at every step, through the
+    debond snap-back and the matrix crack (strain control: 0.5), and no step is unstable.
+    W_drive, the work of the history field beyond the energy's derivative, is zero for
+    the variational AT2 (bounds) and about 1.3 % of W with the history: without it the
+    balance would be off by that much (measured: -0.99 %; it converges with tau to the
+    same 1.29-1.32 %)."""
+    hist = rows_of(traced[kind], "history.csv")
     err = [abs(float(r["energy_balance_error"])) for r in hist]
     assert max(err) < 1e-3
+    assert not any(int(r["unstable"]) for r in hist)
+    drive = float(hist[-1]["nonvariational_work"]) / float(hist[-1]["external_work"])
+    if kind == "bounds":
+        assert drive == 0.0
+    else:
+        assert 0.01 < drive < 0.02
 
 
 def test_a_restart_inside_the_dissipation_controlled_stretch_gives_the_same_path(
@@ -178,9 +203,12 @@ def test_a_restart_inside_the_dissipation_controlled_stretch_gives_the_same_path
     ref = rows_of(traced["history"], "history.csv")
     stress = [float(r["stress_x"]) for r in ref]
     ipk = int(np.argmax(stress))
-    cut = ipk + 4                  # four steps into the traced matrix crack
-    assert float(ref[cut]["strain_x"]) < float(ref[ipk]["strain_x"])
-    p = cell("model.irreversibility=history", "output.checkpoint_every=1")
+    strain = [float(r["strain_x"]) for r in ref]
+    # the second step after the peak whose load fell (dissipation controlled: the next one
+    # starts from the predictor, whose state is in the checkpoint)
+    cut = [i for i in range(ipk + 1, len(ref)) if strain[i] < strain[i - 1]][1]
+    assert cut < len(ref) - 5
+    p = cell("model.irreversibility=history")
     out = str(tmp_path / "cut")
     with pytest.raises(KeyboardInterrupt):
         run_scene(p, out, verbosity=0, comm=PETSc.COMM_SELF, extra_observers=[_StopAt(cut)])
@@ -190,12 +218,36 @@ def test_a_restart_inside_the_dissipation_controlled_stretch_gives_the_same_path
     for a, b in zip(ref, got):
         assert float(b["strain_x"]) == pytest.approx(float(a["strain_x"]), rel=1e-6)
         assert float(b["stress_x"]) == pytest.approx(float(a["stress_x"]), rel=1e-6)
+        # the balance goes on too: the history field's work is restored with the state
+        assert float(b["nonvariational_work"]) == pytest.approx(
+            float(a["nonvariational_work"]), rel=1e-6, abs=1e-12)
+        assert float(b["energy_balance_error"]) == pytest.approx(
+            float(a["energy_balance_error"]), abs=1e-7)
+
+
+def test_a_run_whose_steps_cannot_close_their_balance_stops_in_one_line(tmp_path, capsys):
+    """A balance target no step can meet: tau is cut to its minimum, and the run stops
+    with exit status 1, one line saying why, and the results up to there."""
+    out = str(tmp_path / "stop")
+    assert run_scene(cell("loading.dissipation_balance=1e-9"), out, verbosity=1,
+                     comm=PETSc.COMM_SELF) == 1
+    lines = [ln for ln in capsys.readouterr().err.splitlines() if "stopped" in ln]
+    assert len(lines) == 1
+    assert lines[0].startswith("pfpetsc run: stopped: the dissipation-controlled step fell "
+                               "below its minimum") and "energy balance" in lines[0]
+    s = json.load(open(os.path.join(out, "summary.json")))
+    assert s["stop_reason"] == "min_step" and not s["completed"]
+    hist = rows_of(out, "history.csv")
+    assert len(hist) == s["steps"] > 5 and all(int(r["converged"]) == 1 for r in hist)
 
 
 @pytest.mark.mpi
 def test_one_and_all_ranks_trace_the_same_path(tmp_path_factory):
     """The traced debond and crack (events, dissipation-controlled steps, Anderson on
-    (d, log t) across ranks) on all ranks against each rank alone."""
+    (d, log t) across ranks) on all ranks against each rank alone, to 1e-5 until the
+    traced crack has brought the stress down to half the peak. Further on the two paths
+    part: the traced crack amplifies round-off (measured, 1 against 2 ranks: 1e-13 at the
+    onset, 1e-6 at half the peak stress, 2e-4 at 8 % of it, 140 steps later)."""
     from mpi4py import MPI
     from scenes import shared_dir
     world = shared_dir(tmp_path_factory, "traced_world")
@@ -204,10 +256,15 @@ def test_one_and_all_ranks_trace_the_same_path(tmp_path_factory):
     assert run_scene(p, world, verbosity=0) == 0
     assert run_scene(p, alone, verbosity=0, comm=PETSc.COMM_SELF) == 0
     a, b = rows_of(world, "history.csv"), rows_of(alone, "history.csv")
-    assert [r["step"] for r in a] == [r["step"] for r in b]
-    assert [r["broken_new"] for r in a] == [r["broken_new"] for r in b]
-    for ra, rb in zip(a, b):
+    stress = np.array([float(r["stress_x"]) for r in a])
+    ipk = int(np.argmax(stress))
+    half = ipk + int(np.argmax(stress[ipk:] < 0.5 * stress[ipk]))
+    assert half > ipk + 5
+    assert [r["broken_new"] for r in a[:half]] == [r["broken_new"] for r in b[:half]]
+    for ra, rb in zip(a[:half], b[:half]):
         for k in ("strain_x", "stress_x", "energy_bulk_fracture"):
             assert float(ra[k]) == pytest.approx(float(rb[k]), rel=1e-5, abs=1e-9)
     sa = json.load(open(os.path.join(world, "summary.json")))
+    sb = json.load(open(os.path.join(alone, "summary.json")))
     assert sa["dissipation_steps"] > 5 and sa["ranks"] == MPI.COMM_WORLD.Get_size()
+    assert sa["stop_reason"] == sb["stop_reason"] == "stress_drop"

@@ -342,6 +342,11 @@ class BulkOperator:
         eps, (_, _, pp, pm) = self.response(u, d)
         return float(np.sum(self.area * (self.degradation(d) * pp + pm)))
 
+    def degraded_energy(self, u, d) -> np.ndarray:
+        """The energy density g multiplies in the stored energy, per cell (psi+; the
+        undamaged energy for the hybrid split)."""
+        return self.response(u, d)[1][2]
+
 
 class CohesiveOperator:
     """Cohesive cells [a, b, a', b'] with the PF-CZM law at the two nodal points.

@@ -71,6 +71,12 @@ class DamageOperator:
              + c0[:, None] * self.Mrow[:, None])
         return scatter_add(self.nloc, self.dofs, grad)
 
+    def degradation_gradient(self, d: np.ndarray, psi: np.ndarray) -> np.ndarray:
+        """The gradient of sum_T psi_T int_T g(d) (local dofs)."""
+        de = d[self.dofs]
+        return scatter_add(self.nloc, self.dofs,
+                           -2.0 * psi[:, None] * np.einsum("nij,nj->ni", self.M, 1.0 - de))
+
     def add_hessian(self, A: PETSc.Mat, psi: np.ndarray) -> None:
         cm, cg, _ = self._coef()
         hess = (2.0 * psi + cm)[:, None, None] * self.M + cg[:, None, None] * self.Kg

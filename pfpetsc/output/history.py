@@ -7,7 +7,8 @@ import os
 COLUMNS = ["step", "delta_x", "strain_x", "stress_x", "strain_y", "stress_y", "strain_xy",
            "stress_xy",
            "energy_elastic", "energy_interface_stored", "energy_bulk_fracture",
-           "energy_interface_dissipated", "external_work", "energy_balance_error",
+           "energy_interface_dissipated", "external_work", "nonvariational_work",
+           "energy_balance_error",
            "step_balance_error", "unstable", "staggered", "newton", "linear", "damage_its",
            "failure_passes", "broken_new", "broken_fraction", "max_damage", "increment",
            "retries", "converged", "wall_time_s", "onset_strain", "onset_located"]

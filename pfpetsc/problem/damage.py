@@ -113,6 +113,26 @@ class DamageProblem:
         self.history_accepted = self.history.copy()
         self.x.copy(self.lb)
 
+    def drive_excess(self) -> PETSc.Vec | None:
+        """The gradient in d of stored + fracture energy at the current state, where the
+        damage equation holds with its own drive: the gradient of int g(d) (psi+ - drive),
+        psi+ the energy the stored energy degrades (a global vector; None for a
+        variational model, where it vanishes). The history field (drive >= psi+ where the
+        load fell) and the hybrid split (drive 0 where psi+ < psi-) make it nonzero: along
+        the path d/dt (stored + fracture) = external power + excess . d', the work of a
+        drive that is not the energy's derivative (EnergyLedger)."""
+        if self.irreversibility != "history" and self.disp.bulk.split != "hybrid":
+            return None
+        disp = self.disp
+        d = self.dloc.getArray()
+        pp = disp.bulk.degraded_energy(disp.u, d)[self.cells]
+        drive = self.history if self.irreversibility == "history" else \
+            disp.bulk.driving_energy(disp.u)[self.cells]
+        self._work.setArray(self.op.degradation_gradient(d, pp - drive))
+        f = self.D.global_vec()
+        self.D.dm.localToGlobal(self._work, f, addv=PETSc.InsertMode.ADD_VALUES)
+        return f
+
     def fracture_energy(self) -> float:
         _, fr = self.op.energy(self.dloc.getArray(), np.zeros(len(self.cells)), self.k)
         return self.comm.tompi4py().allreduce(fr)

@@ -59,6 +59,7 @@ class Run:
         self.controller = StepController(lp.initial_step, lp.min_step, lp.max_step)
         solver = self.params.solver
         self.path = EventControl(sim, lp.onset_tol, log=say, tau=lp.dissipation_step,
+                                 balance=lp.dissipation_balance,
                                  stag_tol=solver.staggered_tol,
                                  max_it=solver.staggered_max_it,
                                  depth=solver.anderson_depth
@@ -92,7 +93,7 @@ class Run:
             return err
         self.state = RunState.from_json(self.comm.tompi4py().bcast(text, root=0))
         self.sim.load_snapshot(snap)
-        self.sim.ledger.reset(self.state.energy.work)
+        self.sim.ledger.reset(self.state.energy.work, self.state.energy.nonvariational)
         self.controller.restore_state(self.state.controller)
         self.path.restore_state(self.state.path)
         self.detector = EventDetector(len(self.sim.lm.fibers), self.state.results,
@@ -146,12 +147,32 @@ class Run:
             now = [name for name, step in events if step == rec.step]
             for o in self.observers:
                 o.on_step(self, rec, now)
-            self.last = rec
-            peak, peak_strain = st.results.peak_of()
-            if peak > 0 and rec.row[LOAD_COLUMNS[lp.path][1]] < (1.0 - lp.stop_drop) * peak and \
-                    st.load > peak_strain:
+            prev, self.last = self.last, rec
+            if self._broken(rec, prev):
                 st.stop_reason = "stress_drop"
                 return
+
+    def _broken(self, rec, prev) -> bool:
+        """The stress has dropped by `loading.stop_drop` of the peak, after the peak: beyond
+        the peak strain. On a traced path the strain falls along the snap-backs, and the
+        broken cell would be reloaded past the peak strain first: there it is also the
+        first step that reloads (strain and stress rise, no interface event) with a secant
+        stress / strain fallen by stop_drop too (the bottom of a debond snap-back is not
+        the end: measured, n = 1, the whole interface debonds down to 16 % of the peak
+        stress, but the secant stays at 107 % of the peak's)."""
+        drop = self.params.loading.stop_drop
+        peak, peak_strain = self.state.results.peak_of()
+        cols = LOAD_COLUMNS[self.params.loading.path]
+        strain, stress = (rec.row[c] for c in cols)
+        if not (peak > 0 and stress < (1.0 - drop) * peak):
+            return False
+        if self.state.load > peak_strain or not self.path.traced:
+            return self.state.load > peak_strain
+        if prev is None or rec.row.get("broken_new"):
+            return False
+        strain0, stress0 = (prev.row[c] for c in cols)
+        return strain > strain0 and stress > stress0 and \
+            stress * peak_strain < (1.0 - drop) * peak * strain
 
     def _record(self, stats) -> StepRecord:
         """The accepted step's record (stats None: the restored state of a restart)."""
@@ -166,7 +187,9 @@ class Run:
                "energy_interface_stored": en["interface_stored"],
                "energy_bulk_fracture": en["bulk_fracture"],
                "energy_interface_dissipated": en["interface_dissipated"],
-               "external_work": en["external_work"], "energy_balance_error": en["balance_error"],
+               "external_work": en["external_work"],
+               "nonvariational_work": en["nonvariational_work"],
+               "energy_balance_error": en["balance_error"],
                # the AT2 history solve has no maximum principle: d overshoots 1 by ~1e-3
                # next to a crack (solvers/staggered.py); the reported value is clipped
                "max_damage": min(1.0, sim.dmg.max_damage()) if sim.dmg is not None else 0.0,
@@ -181,7 +204,7 @@ class Run:
     def _book(self, stats, en, sx, ex) -> dict:
         """Book an accepted step: energy balance, iteration totals; its history columns."""
         st = self.state
-        err, unstable = st.energy.book(en, sx, stats.broken_new)
+        err, unstable = st.energy.book(en, sx, stats.broken_new, self.path.traced)
         for k in ("staggered", "newton", "linear"):
             setattr(st.totals, k, getattr(st.totals, k) + int(getattr(stats, k)))
         ls = self.sim.disp.solver.linesearch

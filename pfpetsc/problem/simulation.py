@@ -300,6 +300,11 @@ class Simulation:
             self.ledger.waypoint()
         return self.ledger.energies()["accounted"]
 
+    def pending_supply(self) -> float:
+        """The energy supplied since the accepted state (external work and a
+        non-variational drive's, EnergyLedger.pending_supply; collective)."""
+        return self.ledger.pending_supply()
+
     def book_released(self, energy: float) -> None:
         """Add `energy` (a global value) to the interface dissipation (rank 0's share)."""
         if self.comm.getRank() == 0:

@@ -28,23 +28,28 @@ class EnergyAccount:
     """External work and the energy balance, booked step by step."""
 
     work: float = 0.0              # external work up to the last accepted step
+    nonvariational: float = 0.0    # the work of a non-variational drive (EnergyLedger)
     accounted: float = 0.0         # stored + dissipated energy at the last accepted step
     stress: float = 0.0            # stress_x of the last accepted step
     stable_error_max: float = 0.0  # largest |balance error| of a stable step, of W
     unstable_loss: float = 0.0     # energy released in unstable steps
 
-    def book(self, en: dict, stress: float, broken_new: int) -> tuple:
+    def book(self, en: dict, stress: float, broken_new: int, traced: bool = False) -> tuple:
         """Book an accepted step with energies `en` (EnergyLedger.energies): returns the
-        step's balance error (of the work done) and whether it was unstable."""
-        dw = en["external_work"] - self.work
+        step's balance error (of the work done) and whether it was unstable (never on a
+        `traced` path, PathControl.traced)."""
+        dw = (en["external_work"] - self.work) + \
+            (en["nonvariational_work"] - self.nonvariational)
         released = dw - (en["accounted"] - self.accounted)
         err = released / en["external_work"] if en["external_work"] > 0 else 0.0
-        unstable = bool(broken_new) or stress < (1.0 - UNSTABLE_DROP) * self.stress
+        unstable = not traced and (bool(broken_new)
+                                   or stress < (1.0 - UNSTABLE_DROP) * self.stress)
         if unstable:
             self.unstable_loss += released
         else:
             self.stable_error_max = max(self.stable_error_max, abs(err))
         self.work, self.accounted, self.stress = en["external_work"], en["accounted"], stress
+        self.nonvariational = en["nonvariational_work"]
         return err, unstable
 
 

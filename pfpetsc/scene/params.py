@@ -89,6 +89,7 @@ class LoadingParams:
     max_strain: float
     control: str
     dissipation_step: float
+    dissipation_balance: float
     path: str
     biaxial_ratio: float
     initial_step: float

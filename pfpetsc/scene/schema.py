@@ -218,6 +218,12 @@ SECTIONS: Dict[str, Dict[str, Key]] = {
             "load is fixed by dissipating that much (adapted to the iterations it takes, up to 4 "
             "times).",
             "-", check=_open(0.0, 1.0, "dissipation_step"), allowed="0 < dissipation_step < 1"),
+        Key("dissipation_balance", "float", 0.001, "control = \"dissipation\": the energy "
+            "balance a dissipation-controlled step is sized to close, as a fraction of its "
+            "dissipation (the run's balance error is then about this fraction of the bulk "
+            "fracture energy; smaller costs more steps).",
+            "-", check=_open(0.0, 1.0, "dissipation_balance"),
+            allowed="0 < dissipation_balance < 1"),
         Key("path", "enum", "tension", "Macro strain path: tension = eps_xx is the load "
             "(with biaxial_ratio); shear = gamma_xy is the load, sigma_xx = sigma_yy = 0 "
             "(periodic cells, kind = \"rve\" or a periodic msh).", choices=LOAD_PATHS),

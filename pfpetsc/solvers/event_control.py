@@ -27,10 +27,12 @@ abandoned and replaced by a dissipation-controlled step (dissipation_step.py) th
 dissipates tau at the load the constraint fixes (lower than the accepted one where the
 crack snaps back; if it is above the plain step's, that plain step is solved after all).
 After a dissipation-controlled step the next one starts from a predictor along the path
-(the last step's changes of load and damage, Simulation.last_step), with no plain trial;
-it is given up for a plain step when the constraint's load would rise by more than the
-controller's increment. tau_scale adapts to the iterations of those steps (EASY_ITS,
-HARD_ITS) and halves on a failure; below TAU_SCALE[0] the run stops. So the control
+(the last step's changes of load and damage scaled by the ratio of the two tau,
+Simulation.last_step), with no plain trial; it is given up for a plain step when the
+constraint's load would rise by more than the controller's increment. tau_scale adapts to
+the energy balance of those steps (their trapezoidal error, REJECT_BALANCE below) and to
+their iterations (EASY_ITS, HARD_ITS), and is cut on a failure; below TAU_SCALE[0] the run
+stops. So the control
 switches by itself: plain steps while the path is stable, dissipation-controlled ones while
 a crack runs, back to plain steps when the crack no longer needs them.
 
@@ -39,7 +41,8 @@ The problem it drives (problem/simulation.py) provides `solve_frozen(load) -> St
 (the largest criterion of the intact points, collective), `break_batch(tie, most) -> int`,
 `load_stress()` (the stress conjugate to the load, collective),
 `accounted_energy(waypoint=False)` (stored + dissipated energy, collective; with waypoint
-the state is on the step's path for the external work), `book_released(e)` (add e
+the state is on the step's path for the external work), `pending_supply()` (the
+external and the drive's work since the accepted state), `book_released(e)` (add e
 to the interface dissipation), `restore(state)`, `elastic_energy()`, `bulk_cracks()` and
 what DissipationStep drives.
 
@@ -66,11 +69,30 @@ EASY_ITS, HARD_ITS = 60, 150
 # retried with half tau): where the snap-back is brittle, little is dissipated while the
 # load falls far (measured, n = 1: the whole crack, 64 -> 17 MPa, in one step of tau)
 MAX_LOAD_CHANGE = 0.25
+# tau is kept so that a dissipation-controlled step's energy balance (the work supplied
+# against the change of the stored and dissipated energy: the trapezoidal error of a step
+# whose path curves) stays near `balance` (loading.dissipation_balance) of its tau; summed
+# over the steps the error then stays near that fraction of the bulk dissipation. The
+# error of a step grows as tau^BALANCE_ORDER of tau (measured, coarse default scene: final
+# errors 3.8e-3, 4.0e-4 and -1.9e-5 of W with uniform tau 0.02, 0.005 and 0.00125), which
+# sets the next tau; a step above REJECT_BALANCE times the target is retried with the tau
+# that meets it (measured, AT1 at the paper's resolution: the first crack step closed to
+# 0.085 of its tau, 2.1e-3 of W)
+REJECT_BALANCE, BALANCE_ORDER = 3.0, 1.5
+# a plain step whose balance closes worse than this fraction of tau jumped (an unstable
+# crack within it that dissipated less than tau): it is traced by a dissipation-controlled
+# step instead (measured, default scene at the paper's resolution: the step in which the
+# kink nucleated, max d 0.45 -> 1, put 4.3e-4 of W, 0.021 of its tau, into the balance,
+# and shorter increments did not help; the smooth plain steps of the run stay below 0.003)
+JUMP_BALANCE = 0.01
 
 
 class EventControl:
+    traced = True    # events at held load, running cracks dissipation controlled
+
     def __init__(self, problem, tol: float, log=None, tau: float | None = None,
-                 stag_tol: float = 1e-3, max_it: int = 2000, depth: int = 0):
+                 balance: float = 0.001, stag_tol: float = 1e-3, max_it: int = 2000,
+                 depth: int = 0):
         """`tau`: the bulk dissipation a plain step may have, relative to the elastic
         energy stored at its start, before it is replaced by a dissipation-controlled
         step (None: the bulk is never dissipation controlled); `depth`: the Anderson
@@ -79,6 +101,7 @@ class EventControl:
         self.tol = float(tol)          # relative precision of an event's load
         self.log = log or (lambda msg: None)
         self.tau = None if tau is None else float(tau)
+        self.balance = float(balance)  # a bulk step's balance target, of its tau
         self.bulk = DissipationStep(problem, stag_tol, max_it, depth)
         self.tau_scale = 1.0           # adapted to the iterations of the bulk steps
         self.snapback = 0.0            # the largest decrease of the load between steps
@@ -87,6 +110,12 @@ class EventControl:
         self._drop = 0.0               # the load decrease of the step in progress
         self._bulk_step = False        # the step in progress is dissipation controlled
         self._error = None
+        self._cut = 0.5                # the cut of tau after a failed dissipation step
+        self._balance = 0.0            # the last dissipation step's balance, of its tau
+        self._tau_step = None          # the tau of the step in progress
+        self._tau_last = None          # the tau of the last accepted step (predictor scale)
+        self._retry_predicted = False  # the failed step's retry starts from the predictor
+        self._plain_only = False       # the failed step's retry is plain (a jump not traced)
         self._last_bulk = False        # the last accepted step was dissipation controlled
         self.before_break = None       # (load, stress) of the last event before its break
 
@@ -122,19 +151,31 @@ class EventControl:
         `work` gets the iterations of what was tried and dropped."""
         p = self.problem
         tau, d0, stop = self._watch()
+        acc0 = p.accounted_energy() if tau is not None else None
+        jumped = False      # the plain step jumped (its balance): traced with a smaller tau
         if self._last_bulk and tau is not None:
             # inside a running crack: predict along the path (the last step's changes of
             # load and damage), correct by the dissipation constraint (measured, coarse
             # default scene: 679 staggered iterations in all against 924 with a plain
             # trial step first)
             dt, dd = p.last_step()
+            # scaled to this step's tau: the changes along the path go with the dissipation
+            r = min(2.0, tau / self._tau_last) if self._tau_last else 1.0
             base = p.damage_values()
-            p.set_damage_values(base + dd, base)
-            t = load + dt
+            p.set_damage_values(base + r * dd, base)
+            t = load + r * dt
         else:
             stats = p.solve_frozen(target, stop)
             if not stats.stopped:
-                return target, stats
+                dissipated = p.bulk_dissipation() - d0 if tau is not None else 0.0
+                if self._plain_only or not dissipated > 0.0 or \
+                        self._defect(tau, acc0) <= JUMP_BALANCE:
+                    self._plain_only = False
+                    return target, stats
+                # it dissipated less than tau but jumped: traced by a dissipation-controlled
+                # step of half what it dissipated (if that fails, the retry is plain)
+                tau = min(tau, 0.5 * dissipated)
+                jumped = True
             # the plain step dissipates too much in the bulk: control the load by it, from
             # the plain step's last iterate (measured from the accepted state instead: the
             # first root, with u of the uncracked state, put the load 45 % too high, and
@@ -142,7 +183,12 @@ class EventControl:
             work.add_work(stats)
             t = target
         self._bulk_step = True
+        self._plain_only = jumped
         t, stats = self.bulk.solve(t, tau, d0)
+        if t > target and jumped:
+            raise SolverError("dissipation-controlled step", "above the plain step",
+                              f"load {t:.6g} above {target:.6g} after a plain step that "
+                              "jumped")
         if t > target:
             # the plain step's iterates overshot tau, its equilibrium would not have: it is
             # the step after all (the load never rises by more than the controller's
@@ -155,9 +201,25 @@ class EventControl:
             raise SolverError("dissipation-controlled step", "too large",
                               f"the load changed from {load:.6g} to {t:.6g} (more than "
                               f"{MAX_LOAD_CHANGE:g} of it) for tau = {tau:.3g}")
+        self._balance = self._defect(tau, acc0)
+        self._tau_step = tau
+        if self._balance > REJECT_BALANCE * self.balance:
+            # the tau that would meet the target, with a margin, at most a tenth; the
+            # retry starts from the predictor again (it converged, only the step was long)
+            self._cut = max(0.1, min(0.5, self._balance_factor()))
+            self._retry_predicted = self._last_bulk
+            raise SolverError("dissipation-controlled step", "energy balance",
+                              f"its balance closes to {self._balance:.2g} of tau = "
+                              f"{tau:.3g} (at most {REJECT_BALANCE * self.balance:g})")
         self.log(f"dissipation-controlled step to load {t:.8g} (tau {tau:.3g})")
         self._drop = load - t
         return t, stats
+
+    def _defect(self, tau: float, acc0: float) -> float:
+        """The energy balance of the state now against the accepted one (whose stored and
+        dissipated energy is acc0), as a fraction of tau (collective)."""
+        p = self.problem
+        return abs(p.pending_supply() - (p.accounted_energy() - acc0)) / tau
 
     def _watch(self):
         """(tau, the bulk dissipation now, the trial's stop test: its bulk dissipation
@@ -201,9 +263,11 @@ class EventControl:
         smallest the run stops."""
         if not self._bulk_step:
             return
-        # the retry starts from a plain trial, not from the predictor that failed
-        self._last_bulk = False
-        self.tau_scale *= 0.5
+        # the retry starts from a plain trial, not from a predictor that failed
+        self._last_bulk = self._retry_predicted
+        self._retry_predicted = False
+        self.tau_scale *= self._cut
+        self._cut = 0.5
         if self.tau_scale < TAU_SCALE[0]:
             raise StopRun(f"the dissipation-controlled step fell below its minimum "
                           f"({TAU_SCALE[0]:g} of loading.dissipation_step): {self._error}")
@@ -214,18 +278,26 @@ class EventControl:
         if stats.broken_new and self.onset_located is None:
             self.onset_located = self.before_break[0]
         self._last_bulk = self._bulk_step
+        self._plain_only = False
         if self._bulk_step:
             self.bulk_steps += 1
-            if stats.staggered <= EASY_ITS:
-                self.tau_scale = min(self.tau_scale * 1.5, TAU_SCALE[1])
-            elif stats.staggered >= HARD_ITS:
-                self.tau_scale = max(self.tau_scale * 0.5, TAU_SCALE[0])
+            self._tau_last = self._tau_step
+            grow = 0.5 if stats.staggered >= HARD_ITS else \
+                1.5 if stats.staggered <= EASY_ITS else 1.0
+            grow = min(grow, max(0.5, self._balance_factor()))
+            self.tau_scale = min(max(self.tau_scale * grow, TAU_SCALE[0]), TAU_SCALE[1])
+
+    def _balance_factor(self) -> float:
+        """The factor of tau that would bring the last step's balance to the target."""
+        if not self._balance > 0.0:
+            return float("inf")
+        return 0.9 * (self.balance / self._balance) ** (1.0 / BALANCE_ORDER)
 
     def state(self) -> dict:
         return {"snapback": self.snapback, "events": self.events,
                 "onset_located": self.onset_located, "bulk_steps": self.bulk_steps,
                 "tau_scale": self.tau_scale, "slope": self.bulk.slope,
-                "last_bulk": self._last_bulk}
+                "last_bulk": self._last_bulk, "tau_last": self._tau_last}
 
     def restore_state(self, s: dict) -> None:
         self.snapback = float(s.get("snapback", 0.0))
@@ -235,6 +307,7 @@ class EventControl:
         self.tau_scale = float(s.get("tau_scale", 1.0))
         self.bulk.slope = s.get("slope")
         self._last_bulk = bool(s.get("last_bulk", False))
+        self._tau_last = s.get("tau_last")
 
     # the driver's onset columns ------------------------------------------------------------
     onset_located = None      # the load of the first event (located by construction)

@@ -21,6 +21,10 @@ class StopRun(RuntimeError):
 
 
 class PathControl(Protocol):
+    # every accepted step is a point of a traced equilibrium path (its drops are not
+    # unstable jumps)
+    traced: bool
+
     def step(self, load: float, increment: float, cap: float | None,
              state) -> Tuple[float, StepStats]:
         """One step from the accepted state at `load` (saved as `state`) with the

@@ -21,6 +21,8 @@ from .petsc_opts import SolverError
 
 
 class StrainControl:
+    traced = False   # the step may jump a snap-back: its drop is unstable
+
     def __init__(self, problem, onset_refine: bool, onset_tol: float, log=None):
         self.problem = problem
         self.refine = bool(onset_refine) and problem.can_debond()
