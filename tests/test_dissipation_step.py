@@ -225,6 +225,21 @@ def test_a_restart_inside_the_dissipation_controlled_stretch_gives_the_same_path
             float(a["energy_balance_error"]), abs=1e-7)
 
 
+def test_a_traced_step_is_unstable_only_when_its_jump_was_not_traced():
+    """A step that broke points and halved the stress: unstable under strain control, a
+    point of the path on a traced one, unstable there too when it jumped (the retry of a
+    jump whose tracing failed), and its released energy is booked as such."""
+    from pfpetsc.problem.state import EnergyAccount
+    en = {"external_work": 2.0, "nonvariational_work": 0.5, "accounted": 2.4}
+    for traced, jumped, unstable in ((False, False, True), (True, False, False),
+                                     (True, True, True)):
+        acc = EnergyAccount(work=1.0, nonvariational=0.25, accounted=1.0, stress=10.0)
+        err, got = acc.book(en, 5.0, 1, traced, jumped)
+        # released: (2 - 1) + (0.5 - 0.25) - (2.4 - 1) = -0.15, of W = 2
+        assert err == pytest.approx(-0.075) and got == unstable
+        assert acc.unstable_loss == pytest.approx(-0.15 if unstable else 0.0)
+
+
 def test_a_run_whose_steps_cannot_close_their_balance_stops_in_one_line(tmp_path, capsys):
     """A balance target no step can meet: tau is cut to its minimum, and the run stops
     with exit status 1, one line saying why, and the results up to there."""

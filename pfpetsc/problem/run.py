@@ -204,7 +204,8 @@ class Run:
     def _book(self, stats, en, sx, ex) -> dict:
         """Book an accepted step: energy balance, iteration totals; its history columns."""
         st = self.state
-        err, unstable = st.energy.book(en, sx, stats.broken_new, self.path.traced)
+        err, unstable = st.energy.book(en, sx, stats.broken_new, self.path.traced,
+                                       self.path.jumped)
         for k in ("staggered", "newton", "linear"):
             setattr(st.totals, k, getattr(st.totals, k) + int(getattr(stats, k)))
         ls = self.sim.disp.solver.linesearch

@@ -34,16 +34,17 @@ class EnergyAccount:
     stable_error_max: float = 0.0  # largest |balance error| of a stable step, of W
     unstable_loss: float = 0.0     # energy released in unstable steps
 
-    def book(self, en: dict, stress: float, broken_new: int, traced: bool = False) -> tuple:
+    def book(self, en: dict, stress: float, broken_new: int, traced: bool = False,
+             jumped: bool = False) -> tuple:
         """Book an accepted step with energies `en` (EnergyLedger.energies): returns the
-        step's balance error (of the work done) and whether it was unstable (never on a
-        `traced` path, PathControl.traced)."""
+        step's balance error (of the work done) and whether it was unstable (on a
+        `traced` path only when it `jumped`, PathControl)."""
         dw = (en["external_work"] - self.work) + \
             (en["nonvariational_work"] - self.nonvariational)
         released = dw - (en["accounted"] - self.accounted)
         err = released / en["external_work"] if en["external_work"] > 0 else 0.0
-        unstable = not traced and (bool(broken_new)
-                                   or stress < (1.0 - UNSTABLE_DROP) * self.stress)
+        unstable = jumped or not traced and (bool(broken_new)
+                                             or stress < (1.0 - UNSTABLE_DROP) * self.stress)
         if unstable:
             self.unstable_loss += released
         else:

@@ -116,6 +116,8 @@ class EventControl:
         self._tau_last = None          # the tau of the last accepted step (predictor scale)
         self._retry_predicted = False  # the failed step's retry starts from the predictor
         self._plain_only = False       # the failed step's retry is plain (a jump not traced)
+        self._jump = False             # the step in progress jumped, not traced
+        self.jumped = False            # the last accepted step did (PathControl)
         self._last_bulk = False        # the last accepted step was dissipation controlled
         self.before_break = None       # (load, stress) of the last event before its break
 
@@ -124,6 +126,7 @@ class EventControl:
         target = load + (increment if cap is None else min(increment, cap))
         p = self.problem
         self._drop = 0.0
+        self._jump = False
         # the accepted state is an equilibrium at `load`: its criterion says where the next
         # event is (at or below `load` when a break left a point overloaded) without a solve
         self._bulk_step = False
@@ -168,9 +171,10 @@ class EventControl:
             stats = p.solve_frozen(target, stop)
             if not stats.stopped:
                 dissipated = p.bulk_dissipation() - d0 if tau is not None else 0.0
-                if self._plain_only or not dissipated > 0.0 or \
-                        self._defect(tau, acc0) <= JUMP_BALANCE:
-                    self._plain_only = False
+                jump = dissipated > 0.0 and self._defect(tau, acc0) > JUMP_BALANCE
+                if self._plain_only or not jump:
+                    # after a failed attempt to trace it, the jump is the step (unstable)
+                    self._jump = jump
                     return target, stats
                 # it dissipated less than tau but jumped: traced by a dissipation-controlled
                 # step of half what it dissipated (if that fails, the retry is plain)
@@ -279,6 +283,7 @@ class EventControl:
             self.onset_located = self.before_break[0]
         self._last_bulk = self._bulk_step
         self._plain_only = False
+        self.jumped, self._jump = self._jump, False
         if self._bulk_step:
             self.bulk_steps += 1
             self._tau_last = self._tau_step

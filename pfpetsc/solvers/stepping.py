@@ -22,8 +22,10 @@ class StopRun(RuntimeError):
 
 class PathControl(Protocol):
     # every accepted step is a point of a traced equilibrium path (its drops are not
-    # unstable jumps)
+    # unstable jumps), except one that `jumped` (a traced path's step accepted with an
+    # unstable jump inside, after tracing it failed)
     traced: bool
+    jumped: bool
 
     def step(self, load: float, increment: float, cap: float | None,
              state) -> Tuple[float, StepStats]:

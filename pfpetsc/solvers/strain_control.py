@@ -22,6 +22,7 @@ from .petsc_opts import SolverError
 
 class StrainControl:
     traced = False   # the step may jump a snap-back: its drop is unstable
+    jumped = False   # (a traced path's exception)
 
     def __init__(self, problem, onset_refine: bool, onset_tol: float, log=None):
         self.problem = problem
