@@ -30,7 +30,7 @@ booked as the breaking points' dissipation, so the balance closes across interfa
 a running crack is traced by dissipation-controlled steps whose size keeps each step's
 balance near a fixed fraction of its dissipation, so it closes there too (measured on the
 coarse default scene: W_drive 1.3 % of W with the history field; without it the balance
-was off by -0.99 %, with it 4.9e-4 at every step; 1.8e-4 with bounds; docs/solvers.md).
+was off by -0.99 %, with it 4.3e-4 at every step; 4.0e-4 with bounds; docs/solvers.md).
 """
 from __future__ import annotations
 

@@ -159,7 +159,7 @@ class Run:
         first step that reloads (strain and stress rise, no interface event) with a secant
         stress / strain fallen by stop_drop too (the bottom of a debond snap-back is not
         the end: measured, n = 1, the whole interface debonds down to 16 % of the peak
-        stress, but the secant stays at 107 % of the peak's)."""
+        stress, but the secant stays at 106 % of the peak's)."""
         drop = self.params.loading.stop_drop
         peak, peak_strain = self.state.results.peak_of()
         cols = LOAD_COLUMNS[self.params.loading.path]

@@ -83,7 +83,9 @@ REJECT_BALANCE, BALANCE_ORDER = 3.0, 1.5
 # crack within it that dissipated less than tau): it is traced by a dissipation-controlled
 # step instead (measured, default scene at the paper's resolution: the step in which the
 # kink nucleated, max d 0.45 -> 1, put 4.3e-4 of W, 0.021 of its tau, into the balance,
-# and shorter increments did not help; the smooth plain steps of the run stay below 0.003)
+# and shorter increments did not help). Fixed, not tied to loading.dissipation_balance: 3 x
+# 0.0005 took an early smooth AT2 plain step for a jump, whose dissipation was too small
+# for a dissipation-controlled step to close its balance, and the run stopped
 JUMP_BALANCE = 0.01
 
 
@@ -171,7 +173,9 @@ class EventControl:
             stats = p.solve_frozen(target, stop)
             if not stats.stopped:
                 dissipated = p.bulk_dissipation() - d0 if tau is not None else 0.0
-                jump = dissipated > 0.0 and self._defect(tau, acc0) > JUMP_BALANCE
+                # of tau before its cuts: after failed steps a smooth step would look like one
+                jump = dissipated > 0.0 and \
+                    self._defect(max(tau, tau / self.tau_scale), acc0) > JUMP_BALANCE
                 if self._plain_only or not jump:
                     # after a failed attempt to trace it, the jump is the step (unstable)
                     self._jump = jump
