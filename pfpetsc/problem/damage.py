@@ -113,6 +113,20 @@ class DamageProblem:
         self.history_accepted = self.history.copy()
         self.x.copy(self.lb)
 
+    def set_within_bounds(self, values: np.ndarray, mapped: np.ndarray) -> None:
+        """d <- `values` (this rank's owned entries; a mixed iterate) kept within
+        [min(d_prev_step, G(d)), max(1, G(d))], G(d) = `mapped` the plain update's output:
+        the bounds of irreversibility, widened so that they never change the plain map's
+        own output. The bounded (TAO) solves keep G(d) in [d_prev_step, 1] anyway; the
+        linear AT2-history solve does not (P1 has no maximum principle: d overshoots 1 and
+        dips below the last step's d by ~1e-4 near the crack), and clipping its fixed point
+        would leave that gap as a residual for ever (measured: the staggered loop stagnated
+        at |dd| = 1.07e-4 with the plain bounds)."""
+        lo = np.minimum(mapped, self.lb.getArray(readonly=True))
+        up = np.maximum(mapped, self.ub.getArray(readonly=True))
+        self.x.setArray(np.clip(values, lo, up))
+        self._local(self.x)
+
     def drive_excess(self) -> PETSc.Vec | None:
         """The gradient in d of stored + fracture energy at the current state, where the
         damage equation holds with its own drive: the gradient of int g(d) (psi+ - drive),

@@ -166,8 +166,9 @@ class Run:
         strain, stress = (rec.row[c] for c in cols)
         if not (peak > 0 and stress < (1.0 - drop) * peak):
             return False
-        if self.state.load > peak_strain or not self.path.traced:
-            return self.state.load > peak_strain
+        beyond = self.state.load > peak_strain
+        if beyond or not self.path.traced:
+            return beyond
         if prev is None or rec.row.get("broken_new"):
             return False
         strain0, stress0 = (prev.row[c] for c in cols)

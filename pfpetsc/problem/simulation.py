@@ -244,13 +244,9 @@ class Simulation:
 
     def set_damage_values(self, values: np.ndarray, mapped: np.ndarray) -> None:
         """Set this rank's owned damage values (a mixed iterate), kept within the bounds of
-        irreversibility widened to contain `mapped`, the plain update's values (as
-        AlternateMinimisation._clip)."""
-        dmg = self.dmg
-        lo = np.minimum(mapped, dmg.lb.getArray(readonly=True))
-        up = np.maximum(mapped, dmg.ub.getArray(readonly=True))
-        dmg.x.setArray(np.clip(values, lo, up))
-        dmg._local(dmg.x)
+        irreversibility widened to contain `mapped`, the plain update's values
+        (DamageProblem.set_within_bounds)."""
+        self.dmg.set_within_bounds(values, mapped)
 
     def bulk_cracks(self) -> bool:
         """Whether there is a cracking bulk material."""

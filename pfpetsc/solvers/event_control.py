@@ -32,9 +32,9 @@ Simulation.last_step), with no plain trial; it is given up for a plain step when
 constraint's load would rise by more than the controller's increment. tau_scale adapts to
 the energy balance of those steps (their trapezoidal error, REJECT_BALANCE below) and to
 their iterations (EASY_ITS, HARD_ITS), and is cut on a failure; below TAU_SCALE[0] the run
-stops. So the control
-switches by itself: plain steps while the path is stable, dissipation-controlled ones while
-a crack runs, back to plain steps when the crack no longer needs them.
+stops. So the control switches by itself: plain steps while the path is stable,
+dissipation-controlled ones while a crack runs, back to plain steps when the crack no
+longer needs them.
 
 The problem it drives (problem/simulation.py) provides `solve_frozen(load) -> StepStats`
 (a staggered solve at `load` with no interface point allowed to break), `intact_max()`

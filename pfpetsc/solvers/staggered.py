@@ -137,22 +137,10 @@ class AlternateMinimisation:
         self._clip(mapped)
 
     def _clip(self, mapped: PETSc.Vec) -> None:
-        """Mixed iterate within [min(d_prev_step, G(d)), max(1, G(d))]: the bounds of
-        irreversibility, widened so that they never change the plain map's own output
-        G(d). The bounded (TAO) solves keep G(d) in [d_prev_step, 1] anyway; the linear
-        AT2-history solve does not (P1 has no maximum principle: d overshoots 1 and dips
-        below the last step's d by ~1e-4 near the crack), and clipping its fixed point
-        would leave that gap as a residual for ever (measured: the staggered loop
-        stagnated at |dd| = 1.07e-4 with the plain bounds)."""
+        """The mixed iterate within the bounds widened to contain the plain map's output
+        (DamageProblem.set_within_bounds)."""
         dmg = self.dmg
-        x = dmg.x
-        lo = mapped.copy()
-        lo.pointwiseMin(lo, dmg.lb)
-        up = mapped.copy()
-        up.pointwiseMax(up, dmg.ub)
-        x.pointwiseMax(x, lo)
-        x.pointwiseMin(x, up)
-        dmg._local(x)
+        dmg.set_within_bounds(dmg.x.getArray(readonly=True), mapped.getArray(readonly=True))
 
 
 class Anderson:
