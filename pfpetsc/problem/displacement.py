@@ -171,12 +171,15 @@ class DisplacementProblem:
         self.bulk.macro[:] = eps
         self.constraints.apply(self.u, eps)
 
-    def solve(self) -> int:
+    def solve(self, change: float = 0.0) -> int:
         """u-solve at the current load, damage and interface state (SolverError if it does
-        not converge); on a periodic cell with free macro strain components, also those."""
+        not converge); on a periodic cell with free macro strain components, also those.
+        `change` > 0: an intermediate solve of the staggered loop, to the looser tolerance
+        of NewtonSolver.solve (not on such a periodic cell: its macro-strain loop needs
+        exact u-solves to reach MACRO_RTOL)."""
         if np.any(self.free):
             return self._solve_mixed()
-        return self._solve_contact()
+        return self._solve_contact(change)
 
     def _solve_mixed(self) -> int:
         """Newton on the free macro strain components e_f of a periodic cell, the condensed
@@ -227,13 +230,13 @@ class DisplacementProblem:
         part = self.bulk.stress_integral(self.u, self.d)
         return self.comm.tompi4py().allreduce(part) / self.constraints.area
 
-    def _solve_contact(self) -> int:
+    def _solve_contact(self, change: float = 0.0) -> int:
         """u-solve iterating the contact active set to a fixed point."""
         its = 0
         mc = self.comm.tompi4py()
         for _ in range(self.max_contact_passes):
             with phase("u-solve"):
-                its += self.solver.solve(self.x)
+                its += self.solver.solve(self.x, change)
             self._to_local(self.x)
             gn, _ = self.coh.gaps(self.u)
             closed = gn < 0.0

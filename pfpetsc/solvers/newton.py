@@ -74,6 +74,25 @@ ATOL_REL = 1e-9
 KSP_ATOL_FRACTION = 0.1
 ROUNDOFF = 64 * 2.0 ** -52
 
+# Inexact intermediate solves (an inexact alternate minimisation, issue 15). A u-solve of
+# the staggered loop whose damage is still moving (the last damage update changed d by
+# `change` >= the staggered tolerance, in L-inf) only feeds the next damage update, and
+# solving it to ATOL_REL spends Newton and CG iterations on digits the next update throws
+# away. Such a solve stops once its residual has fallen by the forcing term
+# eta = FORCING * min(change, 1) (-<prefix>forcing; 0: exact solves), each CG at
+# KSP_RTOL_FRACTION of eta: loose where d jumps (the crack step), tight as the loop
+# converges; the solve after the last damage update, whose u is accepted, is exact. A
+# relative reduction, not a looser absolute tolerance: a large but local damage change
+# barely moves the global residual norm, and with an absolute tolerance of the force
+# scale such a solve returned its initial guess, the next damage update saw no change and
+# the loop "converged" with the crack not advanced (measured with 0.03: the paper
+# benchmark's matrix crack never ran). Measured on `make run` (2 ranks, 2026-12-16,
+# docs/solvers.md "Inexact intermediate u-solves"): AT2 25.9 -> 15.2 s, AT1 48.5 -> 33.1 s,
+# the same onset, angles and final stress, peak within 1e-7; with 1.0 AT1's stress after
+# the crack differed by 1.6 %.
+FORCING = 0.5
+KSP_RTOL_FRACTION = 0.1
+
 
 def scaled_atol(scale: float, rel: float = ATOL_REL) -> float:
     """The absolute residual tolerance for a force scale: `rel` of it, and never below
@@ -121,6 +140,8 @@ class NewtonSolver:
         self._scale_snes = None if user_given(prefix, "snes_atol") else scale
         self._scale_ksp = None if user_given(prefix, "ksp_atol") else scale
         self.atol_rel = get_real(prefix, "atol_rel", ATOL_REL)
+        self.forcing = get_real(prefix, "forcing", FORCING, kind="non-negative real")
+        self._loose = 0.0   # the forcing term of the current solve (0: exact)
         set_defaults(prefix, default_options(A.getSize()[0], atol, A.getComm().getSize(), energy))
         self.probe = ResidualProbe(problem.residual, self.f)
         self.linesearch = EnergyLineSearch(self.f, self.probe) if energy else None
@@ -138,6 +159,8 @@ class NewtonSolver:
             self.pc.listener = self.switching
         snes.setConvergenceHistory(reset=True)  # its first entry: the initial residual norm
         self.snes = snes
+        # the relative tolerances of an exact solve (defaults or the user's)
+        self._rtols = (snes.getTolerances()[0], snes.getKSP().getTolerances()[0])
         self.stats = {"solves": 0, "newton": 0, "linear": 0, "retries": 0}
         self.last = {}
 
@@ -150,8 +173,23 @@ class NewtonSolver:
         self.pc.update(J, snes.getKSP().getIterationNumber())
         return True
 
-    def solve(self, x: PETSc.Vec) -> int:
-        """Solve in place; raise SolverError unless SNES and every KSP converged."""
+    def solve(self, x: PETSc.Vec, change: float = 0.0) -> int:
+        """Solve in place; raise SolverError unless SNES and every KSP converged. `change`:
+        for an intermediate solve of the staggered loop, the last damage change (the solve
+        then stops once its residual fell by FORCING * min(change, 1)); 0 for a solve whose
+        result is used."""
+        self._loose = self.forcing * min(float(change), 1.0)
+        if self._loose <= 0.0:
+            return self._solve_checked(x)
+        try:
+            return self._solve_checked(x)
+        finally:
+            # the KSP serves tangent_solve too: exact tolerances outside such a solve
+            self._loose = 0.0
+            self.snes.setTolerances(rtol=self._rtols[0])
+            self.snes.getKSP().setTolerances(rtol=self._rtols[1])
+
+    def _solve_checked(self, x: PETSc.Vec) -> int:
         if self.pc.enabled:
             x.copy(self._x0)
         b0, u0 = self.pc.builds, self.pc.updates
@@ -200,6 +238,10 @@ class NewtonSolver:
         return self.snes.getFunctionNorm() <= max(atol, rtol * f0)
 
     def _set_tolerances(self, x) -> None:
+        if self._loose > 0.0:
+            snes_rtol, ksp_rtol = self._rtols
+            self.snes.setTolerances(rtol=max(snes_rtol, self._loose))
+            self.snes.getKSP().setTolerances(rtol=max(ksp_rtol, KSP_RTOL_FRACTION * self._loose))
         if self._scale_snes is None and self._scale_ksp is None:
             return
         atol = scaled_atol(self._scale_snes(x) if self._scale_snes else self._scale_ksp(x),

@@ -14,7 +14,7 @@ class OptionError(ValueError):
 
 # option name after the solver prefix -> kind
 OWN = {"energy_linesearch": "bool", "pc_rebuild_its": "int", "atol_rel": "positive real",
-       "pc_switch": "bool"}
+       "pc_switch": "bool", "forcing": "non-negative real"}
 PREFIXES = ("u_", "d_")
 
 _TRUE = {"", "1", "true", "yes", "on"}
@@ -30,13 +30,15 @@ def parse(kind: str, raw: str | None):
         if val.lower() in _TRUE | _FALSE:
             return val.lower() in _TRUE
         raise ValueError("expected true or false")
-    if kind == "positive real":
+    if kind in ("positive real", "non-negative real"):
+        what = "a positive number" if kind == "positive real" else "a number >= 0"
         try:
             x = float(val)
         except ValueError:
-            raise ValueError("expected a positive number") from None
-        if not (0.0 < x < float("inf")):
-            raise ValueError("expected a positive number")
+            raise ValueError(f"expected {what}") from None
+        low_ok = x > 0.0 if kind == "positive real" else x >= 0.0
+        if not (low_ok and x < float("inf")):
+            raise ValueError(f"expected {what}")
         return x
     try:
         return int(val)

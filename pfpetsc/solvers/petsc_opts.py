@@ -39,9 +39,10 @@ def get_int(prefix: str, name: str, default: int) -> int:
     return _own(prefix, name, "int", default)
 
 
-def get_real(prefix: str, name: str, default: float) -> float:
-    """-<prefix><name> as a positive real number."""
-    return _own(prefix, name, "positive real", default)
+def get_real(prefix: str, name: str, default: float, kind: str = "positive real") -> float:
+    """-<prefix><name> as a positive (or, with `kind` "non-negative real", a
+    non-negative) real number."""
+    return _own(prefix, name, kind, default)
 
 
 # the options this module wrote, with the value as stored: a later solver of another size
@@ -128,9 +129,13 @@ def option_value_problems(prefixes=own_options.PREFIXES) -> list:
                 "real" if name.endswith(_REAL_ENDINGS) else None
             if kind is not None:
                 try:
-                    opts.getInt(name) if kind == "int" else opts.getReal(name)
+                    x = opts.getInt(name) if kind == "int" else opts.getReal(name)
                 except PETSc.Error:
                     problems.append(f"-{name} {value!r}: not {'an integer' if kind == 'int' else 'a number'}")
+                    continue
+                if x != x:    # PETSc reads "nan" as a real, and no tolerance means it
+                    problems.append(f"-{name} {value!r}: not a number (NaN); expected a "
+                                    "finite number")
     return problems
 
 

@@ -2,7 +2,9 @@
 
 Converged when the last damage update changed d by less than `tol` (L-inf) and the
 u-solve that followed it broke no interface point: the accepted u is in equilibrium with
-the accepted d (each u-solve converges to the SNES tolerances). Interface points are only
+the accepted d (that u-solve converges to the SNES tolerances; the intermediate ones,
+which only feed the next damage update, stop at a looser tolerance that shrinks with the
+damage change: newton.FORCING). Interface points are only
 broken after such a converged u-d state (then at fixed d until no more break, which is
 the unstable growth), and the loop goes on until the state with the new breaks has
 converged again.
@@ -87,7 +89,10 @@ class AlternateMinimisation:
             if dmg is None or dd < self.tol:
                 passes = disp.solve_with_failure()
             else:
-                disp.solve()
+                # an intermediate solve: it only feeds the next damage update, so it may
+                # stop early (newton.FORCING); the first of a step, before any damage
+                # update, at the change the loop converges at
+                disp.solve(change=self.tol if it == 1 else dd)
                 passes = []
             st.failure_passes.extend(passes)
             nb = sum(passes)

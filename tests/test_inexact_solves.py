@@ -1,0 +1,141 @@
+"""Inexact intermediate u-solves of the staggered loop (newton.FORCING, issue 15): a solve
+that only feeds the next damage update stops once its residual fell by the forcing term;
+the solve whose u is accepted is exact, and the run's results are those of exact solves."""
+import json
+import os
+
+import pytest
+from petsc4py import PETSc
+
+from pfpetsc.problem.run import run_scene
+from pfpetsc.scene import load_scene
+from pfpetsc.scene.params import Params
+from pfpetsc.solvers.newton import FORCING, KSP_RTOL_FRACTION, NewtonSolver
+from pfpetsc.solvers.staggered import AlternateMinimisation
+
+from test_tolerances import _history, plate_msh, plate_params  # noqa: F401 (fixture)
+
+
+def _residual_norm(sim) -> float:
+    f = sim.disp.x.duplicate()
+    sim.disp.residual(sim.disp.x, f)
+    return f.norm()
+
+
+def test_an_intermediate_solve_stops_at_the_forcing_term(plate_msh):
+    """The factor of an undamaged solve reused after the damage changed (as in the
+    staggered loop), the same initial guess: with a damage change `change` the solve stops
+    once the residual fell by FORCING * change, with fewer CG iterations than the exact
+    solve, which reaches the scale-aware tolerance; the tolerances are restored after it."""
+    import numpy as np
+    from pfpetsc.problem.simulation import Simulation
+    sim = Simulation(plate_params(plate_msh))
+    disp, solver = sim.disp, sim.disp.solver
+    disp.set_load(2e-3)
+    disp.solve()                                    # builds the factor, undamaged
+    x0 = disp.x.copy()
+    disp.d[:] = np.random.default_rng(1).uniform(0.0, 0.3, size=len(disp.d))
+    rtols = (solver.snes.getTolerances()[0], solver.snes.getKSP().getTolerances()[0])
+    change = 0.5
+    results = {}
+    for c in (change, 0.0):                         # the loose one first: it keeps the factor
+        x0.copy(disp.x)
+        r0 = _residual_norm(sim)
+        l0, b0 = solver.stats["linear"], solver.pc.builds
+        disp.solve(change=c)
+        assert solver.pc.builds == b0               # on the old factor
+        results[c] = (r0, _residual_norm(sim), solver.stats["linear"] - l0,
+                      solver.snes.getTolerances()[1])
+        assert (solver.snes.getTolerances()[0], solver.snes.getKSP().getTolerances()[0]) \
+            == rtols
+    (r0, exact, its_exact, atol), (r0b, loose, its_loose, _) = results[0.0], results[change]
+    assert r0 == r0b and exact <= atol
+    eta = FORCING * change
+    assert loose <= eta * r0                        # the forcing term is met ...
+    assert loose > 10 * atol                        # ... and no more than needed
+    assert its_loose < its_exact
+    # the linear u-problem of the hybrid split: one Newton step, CG to a tenth of eta
+    assert loose <= 2 * KSP_RTOL_FRACTION * eta * r0
+
+
+def test_forcing_zero_makes_every_solve_exact(plate_msh):
+    from pfpetsc.problem.simulation import Simulation
+    db = PETSc.Options()
+    db["u_forcing"] = "0"
+    try:
+        sim = Simulation(plate_params(plate_msh))
+    finally:
+        db.delValue("u_forcing")
+    sim.disp.set_load(2e-3)
+    sim.disp.solve(change=0.5)
+    assert _residual_norm(sim) <= sim.disp.solver.snes.getTolerances()[1]
+
+
+def test_the_accepted_u_solve_of_every_step_is_exact(plate_msh, tmp_path, monkeypatch):
+    """Every converged staggered solve ended with an exact u-solve (change 0) and
+    its intermediate solves had the damage change of their step (>= the staggered
+    tolerance; the first of a step exactly that)."""
+    calls = []
+    solve = NewtonSolver.solve
+
+    def spy(self, x, change=0.0):
+        calls.append(change)
+        return solve(self, x, change)
+
+    ends = []
+    stag = AlternateMinimisation.solve
+
+    def spy_loop(self, stop=None):
+        st = stag(self, stop)
+        ends.append((st.converged, len(calls), self.tol))
+        return st
+
+    monkeypatch.setattr(NewtonSolver, "solve", spy)
+    monkeypatch.setattr(AlternateMinimisation, "solve", spy_loop)
+    assert run_scene(plate_params(plate_msh, steps=4), tmp_path / "o", verbosity=0) == 0
+    assert len(ends) >= 4 and all(c for c, _, _ in ends)
+    start = 0
+    for _, n, tol in ends:
+        step = calls[start:n]
+        assert step[-1] == 0.0
+        assert step[0] == tol or len(step) == 1
+        assert all(c >= tol for c in step[:-1])
+        start = n
+    assert any(c > 0.0 for c in calls)
+
+
+# the paper benchmark's cell, coarse: debond onset, unstable debond, kink and matrix crack
+# within one step, the step where loose intermediate solves matter most
+CELL = ["mesh.h_fine=0.003", "output.fields=false", "output.plots=false"]
+
+
+@pytest.mark.mpi
+def test_inexact_solves_give_the_results_of_exact_ones(tmp_path_factory):
+    """The coarse benchmark with exact solves (-u_forcing 0) and with the default forcing:
+    the same onset, angles and curve, the crack runs in both (an absolute tolerance of the
+    force scale instead of a relative reduction had let such solves return their initial
+    guess and the loop converge before the matrix crack ran), with fewer Newton
+    iterations."""
+    from scenes import shared_dir
+    p = Params.from_scene(load_scene(None, CELL))
+    out = {}
+    db = PETSc.Options()
+    for f in ("0", "default"):
+        out[f] = shared_dir(tmp_path_factory, f"forcing{f}")
+        if f != "default":
+            db["u_forcing"] = f
+        try:
+            assert run_scene(p, out[f], verbosity=0) == 0
+        finally:
+            db.delValue("u_forcing")
+    s = {f: json.load(open(os.path.join(out[f], "summary.json"))) for f in out}
+    h = {f: _history(out[f]) for f in out}
+    assert s["default"]["onset_stress"] == pytest.approx(s["0"]["onset_stress"], rel=1e-6)
+    for key in ("debond_angle_deg", "kink_angle_deg", "steps"):
+        assert s["default"][key] == s["0"][key], key
+    for a, b in zip(h["0"], h["default"]):
+        assert float(b["stress_x"]) == pytest.approx(float(a["stress_x"]), rel=1e-5, abs=1e-3)
+    for f in out:      # the matrix crack ran: the stress dropped to a few % of the peak
+        assert float(h[f][-1]["stress_x"]) < 0.1 * s[f]["peak_stress"]
+    newton = {f: sum(int(r["newton"]) for r in h[f]) for f in out}
+    assert newton["default"] < 0.8 * newton["0"]
