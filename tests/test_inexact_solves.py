@@ -58,6 +58,35 @@ def test_an_intermediate_solve_stops_at_the_forcing_term(plate_msh):
     assert loose <= 2 * KSP_RTOL_FRACTION * eta * r0
 
 
+def test_an_intermediate_damage_update_stops_at_the_forcing_term(plate_msh):
+    """The linear AT2-history d-solve from the same initial guess: with a damage change
+    `change` it stops once the residual fell by FORCING * change (of its initial residual,
+    not of |b|), with fewer CG iterations than the exact solve; its tolerance restored."""
+    from pfpetsc.problem.simulation import Simulation
+    sim = Simulation(plate_params(plate_msh))
+    sim.disp.set_load(4e-3)
+    sim.disp.solve()
+    dmg = sim.dmg
+    solver = dmg.solver
+    d0 = dmg.x.copy()
+    assert d0.norm() == 0.0
+    atol = solver.ksp.getTolerances()[1]
+    change = 0.5
+    out = {}
+    for c in (change, 0.0):
+        d0.copy(dmg.x)
+        l0 = solver.stats["linear"]
+        dmg.solve(change=c)
+        out[c] = (solver._initial_norm(dmg.b, dmg.x), solver.stats["linear"] - l0)
+        assert solver.ksp.getTolerances()[1] == atol
+    # d0 = 0: the initial residual is b (in the KSP's norm: Jacobi-preconditioned here)
+    assert solver.ksp.getNormType() == PETSc.KSP.NormType.PRECONDITIONED
+    r0 = solver._initial_norm(dmg.b, d0)
+    assert out[change][0] <= FORCING * change * r0
+    assert out[change][0] > 100 * out[0.0][0]
+    assert out[change][1] < out[0.0][1]
+
+
 def test_forcing_zero_makes_every_solve_exact(plate_msh):
     from pfpetsc.problem.simulation import Simulation
     db = PETSc.Options()
@@ -104,18 +133,19 @@ def test_the_accepted_u_solve_of_every_step_is_exact(plate_msh, tmp_path, monkey
     assert any(c > 0.0 for c in calls)
 
 
-# the paper benchmark's cell, coarse: debond onset, unstable debond, kink and matrix crack
-# within one step, the step where loose intermediate solves matter most
+# the paper benchmark's cell, coarse: debond onset and growth over four steps, then kink
+# and matrix crack in one step of ~100 staggered iterations, where the loose intermediate
+# solves matter most
 CELL = ["mesh.h_fine=0.003", "output.fields=false", "output.plots=false"]
 
 
 @pytest.mark.mpi
 def test_inexact_solves_give_the_results_of_exact_ones(tmp_path_factory):
-    """The coarse benchmark with exact solves (-u_forcing 0) and with the default forcing:
-    the same onset, angles and curve, the crack runs in both (an absolute tolerance of the
-    force scale instead of a relative reduction had let such solves return their initial
-    guess and the loop converge before the matrix crack ran), with fewer Newton
-    iterations."""
+    """The coarse benchmark with exact solves (-u_forcing 0 -d_forcing 0) and with the
+    default forcing: the same onset, angles and curve, the crack runs in both (an absolute
+    tolerance of the force scale instead of a relative reduction had let such solves
+    return their initial guess and the loop converge before the matrix crack ran), with
+    fewer Newton iterations."""
     from scenes import shared_dir
     p = Params.from_scene(load_scene(None, CELL))
     out = {}
@@ -123,18 +153,22 @@ def test_inexact_solves_give_the_results_of_exact_ones(tmp_path_factory):
     for f in ("0", "default"):
         out[f] = shared_dir(tmp_path_factory, f"forcing{f}")
         if f != "default":
-            db["u_forcing"] = f
+            db["u_forcing"] = db["d_forcing"] = f
         try:
             assert run_scene(p, out[f], verbosity=0) == 0
         finally:
-            db.delValue("u_forcing")
+            for k in ("u_forcing", "d_forcing"):
+                if db.hasName(k):
+                    db.delValue(k)
     s = {f: json.load(open(os.path.join(out[f], "summary.json"))) for f in out}
     h = {f: _history(out[f]) for f in out}
     assert s["default"]["onset_stress"] == pytest.approx(s["0"]["onset_stress"], rel=1e-6)
     for key in ("debond_angle_deg", "kink_angle_deg", "steps"):
         assert s["default"][key] == s["0"][key], key
+    # the curve within 1e-4: measured 1.7e-5 at most (the steps of the debond growth), a
+    # third of what the staggered tolerance itself moves it (1e-3 against 1e-4: 5e-5)
     for a, b in zip(h["0"], h["default"]):
-        assert float(b["stress_x"]) == pytest.approx(float(a["stress_x"]), rel=1e-5, abs=1e-3)
+        assert float(b["stress_x"]) == pytest.approx(float(a["stress_x"]), rel=1e-4)
     for f in out:      # the matrix crack ran: the stress dropped to a few % of the peak
         assert float(h[f][-1]["stress_x"]) < 0.1 * s[f]["peak_stress"]
     newton = {f: sum(int(r["newton"]) for r in h[f]) for f in out}

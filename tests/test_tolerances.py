@@ -156,12 +156,25 @@ def _run(params, out):
 def test_switching_factor_gives_the_plain_factor_results(plate_msh, tmp_path, monkeypatch):
     """Through the plate's crack step (1 rank), for the u- and (on a factor here) the
     d-solve: MUMPS refactoring takes over while factors live short and CHOLMOD comes back;
-    the curve is the one of CHOLMOD alone."""
+    the curve is the one of CHOLMOD alone. Exact solves (-u_forcing / -d_forcing 0): the
+    inexact intermediate ones need so few CG iterations on old factors that this coarse
+    crack step no longer makes factors short-lived."""
     from petsc4py import PETSc
     from pfpetsc.solvers import bounded
     if PETSc.COMM_WORLD.getSize() != 1:
         pytest.skip("the switching factor is the one-rank default")
     monkeypatch.setattr(bounded, "DAMAGE_DIRECT_MIN", 0)   # the d-solve on a factor too
+    db = PETSc.Options()
+    db["u_forcing"] = db["d_forcing"] = "0"
+    try:
+        _switching_against_plain(tmp_path)
+    finally:
+        db.delValue("u_forcing")
+        db.delValue("d_forcing")
+
+
+def _switching_against_plain(tmp_path):
+    from petsc4py import PETSc
     fine = str(tmp_path / "plate.msh")
     plate_with_hole.make(fine, 0.02)
     p = plate_params(fine, steps=9, inc=1e-3)

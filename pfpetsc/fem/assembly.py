@@ -191,6 +191,7 @@ class BulkOperator:
                 lm.tri_material, [i for i, m in enumerate(lm.materials) if m in space_d.materials])
         self._last = None  # (u, d, macro, stress, tangent) of the last residual/Jacobian
         self._K0 = None    # undegraded element matrices (isotropic splits), on first use
+        self._g = None     # (d, g(d)) of the last degradation
 
     def strains(self, u: np.ndarray) -> np.ndarray:
         """(n, 3) [exx, eyy, gxy] per cell (a view of a component-major array), the seam
@@ -216,11 +217,19 @@ class BulkOperator:
         return np.where(self.ddofs >= 0, d[np.maximum(self.ddofs, 0)], 0.0)
 
     def degradation(self, d: np.ndarray | None) -> np.ndarray:
-        """Mean of g(d) = (1-d)^2 + k over each triangle; 1 where the material cannot crack."""
+        """Mean of g(d) = (1-d)^2 + k over each triangle; 1 where the material cannot crack
+        (read-only). The last one is kept: the damage is fixed through a u-solve, whose
+        residuals and Jacobians all need it (comparing d costs a hundredth of computing g)."""
+        last = self._g
+        if last is not None and (d is None if last[0] is None else
+                                 d is not None and np.array_equal(last[0], d)):
+            return last[1]
         g = np.ones(len(self.area))
         c = self.cracking
         if np.any(c):
             g[c] = mean_square_linear(1.0 - self.vertex_damage(d)[c]) + self.k
+        g.setflags(write=False)
+        self._g = (None if d is None else d.copy(), g)
         return g
 
     def response(self, u, d, energies: bool = True):

@@ -83,13 +83,15 @@ class DamageProblem:
         hess.assemble()
 
     # solve ------------------------------------------------------------------------------------
-    def solve(self, scale: float = 1.0) -> float:
+    def solve(self, scale: float = 1.0, change: float = 0.0) -> float:
         """Update d at the current u (its driving energy times `scale`: the u of the load
-        sqrt(scale) times the current one); returns the global L-inf change of d."""
+        sqrt(scale) times the current one); returns the global L-inf change of d.
+        `change` > 0: an intermediate update of the staggered loop, the last damage change
+        (the linear AT2 solve then stops at its forcing term, LinearDamageSolver)."""
         with phase("d-solve"):
-            return self._solve(scale)
+            return self._solve(scale, change)
 
-    def _solve(self, scale: float) -> float:
+    def _solve(self, scale: float, change: float = 0.0) -> float:
         self._psi = self.driving(scale)
         old = self.x.copy()
         if isinstance(self.solver, LinearDamageSolver):
@@ -97,7 +99,7 @@ class DamageProblem:
             self._work.setArray(self.op.rhs_history(self._psi))
             self.b.zeroEntries()
             self.D.dm.localToGlobal(self._work, self.b, addv=PETSc.InsertMode.ADD_VALUES)
-            self.solver.solve(self.b, self.x)
+            self.solver.solve(self.b, self.x, change)
         else:
             self.solver.solve(self.x, self.lb, self.ub)
         self._local(self.x)

@@ -153,7 +153,7 @@ class Simulation:
         from this state does: with reused preconditioners the iterates depend on when the
         last one was built (at the solver tolerances), and a restart has to continue the
         same sequence of numbers to give the same results."""
-        self.disp.solver.pc.invalidate()
+        self.disp.solver.renew()
         if self.dmg is not None and hasattr(self.dmg.solver, "pc"):
             self.dmg.solver.pc.invalidate()
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from petsc4py import PETSc
 
-from .newton import REDUNDANT_MAX_RANKS, factor_options, use_switching
-from .petsc_opts import SolverError, reason_name, set_defaults
+from .newton import FORCING, REDUNDANT_MAX_RANKS, factor_options, use_switching
+from .petsc_opts import SolverError, get_real, reason_name, set_defaults
 from .reuse import REBUILD_ITS, PreconditionerReuse
 from .switching import SwitchingCholesky
 
@@ -58,12 +58,46 @@ class LinearDamageSolver:
             self.switching = SwitchingCholesky(self.ksp, prefix)
             self.pc.listener = self.switching
         self._x0 = A.createVecLeft()
+        self._r = A.createVecLeft()
+        self._z = None
+        # inexact intermediate solves as for the u-solve (newton.FORCING): a damage update
+        # of the staggered loop with the damage still moving stops once its residual fell
+        # by -d_forcing times the last damage change (an absolute tolerance of that
+        # fraction of its initial residual: PETSc's rtol is relative to |b|, which for a
+        # solve from the previous d is orders of magnitude above the initial residual)
+        self.forcing = get_real(prefix, "forcing", FORCING, kind="non-negative real")
+        self._atol = self.ksp.getTolerances()[1]
         self.stats = {"solves": 0, "linear": 0, "retries": 0}
 
-    def solve(self, b: PETSc.Vec, x: PETSc.Vec) -> int:
-        """Solve A x = b in place (x: the initial guess); A was re-assembled."""
+    def solve(self, b: PETSc.Vec, x: PETSc.Vec, change: float = 0.0) -> int:
+        """Solve A x = b in place (x: the initial guess); A was re-assembled. `change` > 0:
+        an intermediate damage update (the last damage change), to the forcing term."""
         fresh = self.pc.update(self.A, self.ksp.getIterationNumber())
         x.copy(self._x0)
+        eta = self.forcing * min(float(change), 1.0)
+        if eta > 0.0:
+            self.ksp.setTolerances(atol=max(self._atol, eta * self._initial_norm(b, x)))
+        try:
+            return self._solve_retried(b, x, fresh)
+        finally:
+            if eta > 0.0:
+                self.ksp.setTolerances(atol=self._atol)
+
+    def _initial_norm(self, b: PETSc.Vec, x: PETSc.Vec) -> float:
+        """The norm of b - A x the KSP's convergence test measures: preconditioned (CG +
+        Jacobi's default: then scale-free) or not."""
+        self.A.mult(x, self._r)
+        self._r.aypx(-1.0, b)
+        self.ksp.setOperators(self.A, self.pc.P)
+        self.ksp.setUp()       # (the solve's own set-up) resolves the default norm type
+        if self.ksp.getNormType() != PETSc.KSP.NormType.PRECONDITIONED:
+            return self._r.norm()
+        z = self._r.duplicate() if self._z is None else self._z
+        self._z = z
+        self.ksp.getPC().apply(self._r, z)
+        return z.norm()
+
+    def _solve_retried(self, b, x, fresh: bool) -> int:
         r, its = self._solve(b, x)
         if r <= 0 and not fresh:
             self.stats["retries"] += 1    # the old preconditioner may be what failed

@@ -87,7 +87,7 @@ ROUNDOFF = 64 * 2.0 ** -52
 # scale such a solve returned its initial guess, the next damage update saw no change and
 # the loop "converged" with the crack not advanced (measured with 0.03: the paper
 # benchmark's matrix crack never ran). Measured on `make run` (2 ranks, 2026-12-16,
-# docs/solvers.md "Inexact intermediate u-solves"): AT2 25.9 -> 15.2 s, AT1 48.5 -> 33.1 s,
+# docs/solvers.md "Inexact intermediate solves"): AT2 25.9 -> 15.2 s, AT1 48.5 -> 33.1 s,
 # the same onset, angles and final stress, peak within 1e-7; with 1.0 AT1's stress after
 # the crack differed by 1.6 %.
 FORCING = 0.5
@@ -142,6 +142,7 @@ class NewtonSolver:
         self.atol_rel = get_real(prefix, "atol_rel", ATOL_REL)
         self.forcing = get_real(prefix, "forcing", FORCING, kind="non-negative real")
         self._loose = 0.0   # the forcing term of the current solve (0: exact)
+        self._scaled = False  # absolute tolerances set from a force scale yet
         set_defaults(prefix, default_options(A.getSize()[0], atol, A.getComm().getSize(), energy))
         self.probe = ResidualProbe(problem.residual, self.f)
         self.linesearch = EnergyLineSearch(self.f, self.probe) if energy else None
@@ -217,6 +218,13 @@ class NewtonSolver:
                               f"{reason_name(PETSc.KSP.ConvergedReason, ksp_reason)}")
         return its
 
+    def renew(self) -> None:
+        """The state of a new solver at the next solve, as a restarted run builds it: a
+        fresh preconditioner and a force scale of its own (an intermediate solve reuses
+        the last one's)."""
+        self.pc.invalidate()
+        self._scaled = False
+
     def tangent_solve(self, x: PETSc.Vec, b: PETSc.Vec, y: PETSc.Vec) -> None:
         """y = J(x)^-1 b with the SNES's own KSP (and its current preconditioner) on the
         Jacobian re-assembled at x; SolverError unless the KSP converged."""
@@ -244,6 +252,12 @@ class NewtonSolver:
             self.snes.getKSP().setTolerances(rtol=max(ksp_rtol, KSP_RTOL_FRACTION * self._loose))
         if self._scale_snes is None and self._scale_ksp is None:
             return
+        if self._loose > 0.0 and self._scaled:
+            # an intermediate solve keeps the absolute tolerances of the last solve: its
+            # forcing term decides, and the force scale (one residual's cost) changes little
+            # from one solve of a step to the next
+            return
+        self._scaled = True
         atol = scaled_atol(self._scale_snes(x) if self._scale_snes else self._scale_ksp(x),
                            self.atol_rel)
         if self._scale_snes is not None:

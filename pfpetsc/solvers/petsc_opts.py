@@ -53,8 +53,14 @@ _written: dict = {}
 def set_defaults(prefix: str, defaults: dict) -> None:
     """Put `defaults` in the options database under `prefix` unless given by the user
     (command line, scene, or code that set them): values this function wrote earlier are
-    replaced by the new defaults."""
+    replaced by the new defaults, and those the new defaults lack are removed (a solver
+    on a factor had left -d_ksp_norm_type unpreconditioned to the next, on Jacobi)."""
     opts = PETSc.Options()
+    stale = [n for n in _written if n.startswith(prefix) and n[len(prefix):] not in defaults]
+    for name in stale:
+        if opts.hasName(name) and opts.getString(name) == _written[name]:
+            opts.delValue(name)
+        del _written[name]
     for key, val in defaults.items():
         name = prefix + key
         ours = name in _written and opts.hasName(name) and opts.getString(name) == _written[name]

@@ -106,7 +106,10 @@ class AlternateMinimisation:
             if self.anderson is not None and nb:
                 self.anderson.reset()
             prev = dmg.x.copy() if self.acceleration != "none" else None
-            dd = dmg.solve()
+            # intermediate too (bounded.LinearDamageSolver): the accepted d is the
+            # output of an update whose change was below tol, solved to within a
+            # fraction FORCING * (the change before it) of its initial residual
+            dd = dmg.solve(change=self.tol if it == 1 else dd)
             st.damage_its += 1
             mapped = dmg.x.copy() if self.acceleration != "none" else None
             if self.acceleration == "overrelax" and self.omega != 1.0:
