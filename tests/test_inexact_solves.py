@@ -10,6 +10,7 @@ from petsc4py import PETSc
 from pfpetsc.problem.run import run_scene
 from pfpetsc.scene import load_scene
 from pfpetsc.scene.params import Params
+from pfpetsc.solvers.bounded import DAMAGE_FORCING
 from pfpetsc.solvers.newton import FORCING, KSP_RTOL_FRACTION, NewtonSolver
 from pfpetsc.solvers.staggered import AlternateMinimisation
 
@@ -60,8 +61,9 @@ def test_an_intermediate_solve_stops_at_the_forcing_term(plate_msh):
 
 def test_an_intermediate_damage_update_stops_at_the_forcing_term(plate_msh):
     """The linear AT2-history d-solve from the same initial guess: with a damage change
-    `change` it stops once the residual fell by FORCING * change (of its initial residual,
-    not of |b|), with fewer CG iterations than the exact solve; its tolerance restored."""
+    `change` it stops once the residual fell by DAMAGE_FORCING * change (of its initial
+    residual, not of |b|), with fewer CG iterations than the exact solve; its tolerance
+    restored."""
     from pfpetsc.problem.simulation import Simulation
     sim = Simulation(plate_params(plate_msh))
     sim.disp.set_load(4e-3)
@@ -82,7 +84,7 @@ def test_an_intermediate_damage_update_stops_at_the_forcing_term(plate_msh):
     # d0 = 0: the initial residual is b (in the KSP's norm: Jacobi-preconditioned here)
     assert solver.ksp.getNormType() == PETSc.KSP.NormType.PRECONDITIONED
     r0 = solver._initial_norm(dmg.b, d0)
-    assert out[change][0] <= FORCING * change * r0
+    assert out[change][0] <= DAMAGE_FORCING * change * r0
     assert out[change][0] > 100 * out[0.0][0]
     assert out[change][1] < out[0.0][1]
 

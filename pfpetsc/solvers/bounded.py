@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from petsc4py import PETSc
 
-from .newton import FORCING, REDUNDANT_MAX_RANKS, factor_options, use_switching
+from .newton import REDUNDANT_MAX_RANKS, factor_options, use_switching
 from .petsc_opts import SolverError, get_real, reason_name, set_defaults
 from .reuse import REBUILD_ITS, PreconditionerReuse
 from .switching import SwitchingCholesky
@@ -19,6 +19,15 @@ TAO_REASON = getattr(PETSc.TAO, "ConvergedReason", None) or PETSc.TAO.Reason
 # cascade, which rebuilds the factor often, favours Jacobi. MUMPS's distributed solves cost
 # more than Jacobi's iterations, so Jacobi on more ranks (docs/bench/code_decisions.md).
 DAMAGE_DIRECT_MIN = 50_000
+
+# The forcing term of the intermediate damage updates (-d_forcing; the rule of the u-solve,
+# newton.FORCING, but smaller): the accepted d is such an update's output, and the damage
+# map is what the staggered loop iterates, so a loose update changes the path through a
+# crack step. Measured on `make run`'s AT2 scene (2 ranks, 2026-12-16), the stress after
+# the matrix crack 2.2255 MPa with exact updates: 2.2254 with 0.005, 2.2255 with 0.02,
+# 2.1689 with 0.1, 2.3075 with 0.5 (the onset and angles the same in all); on the plate of
+# issue 15 (100k, 1 rank) the d-solves 8.3 -> 6.1 s with 0.02 and the curve the same.
+DAMAGE_FORCING = 0.02
 
 
 def damage_default_options(nglobal: int, nranks: int) -> dict:
@@ -60,12 +69,12 @@ class LinearDamageSolver:
         self._x0 = A.createVecLeft()
         self._r = A.createVecLeft()
         self._z = None
-        # inexact intermediate solves as for the u-solve (newton.FORCING): a damage update
-        # of the staggered loop with the damage still moving stops once its residual fell
-        # by -d_forcing times the last damage change (an absolute tolerance of that
-        # fraction of its initial residual: PETSc's rtol is relative to |b|, which for a
-        # solve from the previous d is orders of magnitude above the initial residual)
-        self.forcing = get_real(prefix, "forcing", FORCING, kind="non-negative real")
+        # inexact intermediate solves (DAMAGE_FORCING): a damage update of the staggered
+        # loop with the damage still moving stops once its residual fell by -d_forcing
+        # times the last damage change (an absolute tolerance of that fraction of its
+        # initial residual: PETSc's rtol is relative to |b|, which for a solve from the
+        # previous d is orders of magnitude above the initial residual)
+        self.forcing = get_real(prefix, "forcing", DAMAGE_FORCING, kind="non-negative real")
         self._atol = self.ksp.getTolerances()[1]
         self.stats = {"solves": 0, "linear": 0, "retries": 0}
 

@@ -106,9 +106,9 @@ class AlternateMinimisation:
             if self.anderson is not None and nb:
                 self.anderson.reset()
             prev = dmg.x.copy() if self.acceleration != "none" else None
-            # intermediate too (bounded.LinearDamageSolver): the accepted d is the
-            # output of an update whose change was below tol, solved to within a
-            # fraction FORCING * (the change before it) of its initial residual
+            # intermediate too (bounded.DAMAGE_FORCING): the accepted d is the output of
+            # an update whose change was below tol, solved to a fraction DAMAGE_FORCING *
+            # (the change before it) of its initial residual
             dd = dmg.solve(change=self.tol if it == 1 else dd)
             st.damage_its += 1
             mapped = dmg.x.copy() if self.acceleration != "none" else None
