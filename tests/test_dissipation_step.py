@@ -46,7 +46,7 @@ class Bar:
     def g(self):
         return (1.0 - self.d) ** 2
 
-    def solve_u_frozen(self, t):
+    def solve_u_frozen(self, t, change=0.0):
         # series springs: force F = t / (1/ks + 1/(g ke)); the bar's strain F / (g ke)
         self.t = t
         f = t / (1.0 / self.ks + 1.0 / (self.g() * KE))

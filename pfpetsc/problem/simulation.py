@@ -149,10 +149,10 @@ class Simulation:
         D.to_global(loc, g, add=False)
 
     def fresh_preconditioners(self) -> None:
-        """Rebuild the u- and d-preconditioners at their next solve, as a run restarted
-        from this state does: with reused preconditioners the iterates depend on when the
-        last one was built (at the solver tolerances), and a restart has to continue the
-        same sequence of numbers to give the same results."""
+        """Rebuild the u- and d-preconditioners at their next solve (and the u-solve's
+        force scale), as a run restarted from this state does: with reused ones the
+        iterates depend on when the last one was built (at the solver tolerances), and a
+        restart has to continue the same sequence of numbers to give the same results."""
         self.disp.solver.renew()
         if self.dmg is not None and hasattr(self.dmg.solver, "pc"):
             self.dmg.solver.pc.invalidate()
@@ -223,14 +223,15 @@ class Simulation:
         with self._frozen_interface():
             return self.solve_at(load, stop)
 
-    def solve_u_frozen(self, load: float) -> tuple[int, int]:
+    def solve_u_frozen(self, load: float, change: float = 0.0) -> tuple[int, int]:
         """One u-solve at `load` and the current damage, no interface point allowed to
-        break; returns its (Newton, linear) iterations."""
+        break; returns its (Newton, linear) iterations. `change` > 0: an intermediate solve
+        (the last damage change; DisplacementProblem.solve)."""
         stats = self.disp.solver.stats
         n0, l0 = stats["newton"], stats["linear"]
         with self._frozen_interface():
             self._predict(load)
-            self.disp.solve()
+            self.disp.solve(change)
         return stats["newton"] - n0, stats["linear"] - l0
 
     def damage_update(self, scale: float = 1.0) -> float:

@@ -27,7 +27,7 @@ staggered solve), so it is a converged equilibrium, and its dissipation is tau w
 rtol. Where a plain step at held load jumps (the crack snaps back), this one
 lowers the load instead: the snap-back is traced.
 
-The problem it drives provides `solve_u_frozen(load) -> (newton, linear its)`,
+The problem it drives provides `solve_u_frozen(load, change) -> (newton, linear its)`,
 `damage_update(scale) -> L-inf change of d`, `bulk_dissipation()` (collective),
 `damage_values()`, `set_damage_values(values, mapped)` and `comm`.
 """
@@ -72,8 +72,10 @@ class DissipationStep:
         if aa is not None:
             aa.reset()
         last = None
+        dd = self.tol
         for it in range(1, self.max_it + 1):
-            self._u_solve(t, st)
+            # intermediate: it feeds the next damage update (newton.FORCING)
+            self._u_solve(t, st, change=dd)
             st.staggered = it
             before = p.damage_values() if aa is not None else None
             dd = p.damage_update(1.0)
@@ -114,8 +116,8 @@ class DissipationStep:
         st.converged = True
         return t, st
 
-    def _u_solve(self, t, st) -> None:
-        newton, linear = self.problem.solve_u_frozen(t)
+    def _u_solve(self, t, st, change: float = 0.0) -> None:
+        newton, linear = self.problem.solve_u_frozen(t, change)
         st.newton += newton
         st.linear += linear
 

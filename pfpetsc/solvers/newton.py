@@ -87,9 +87,9 @@ ROUNDOFF = 64 * 2.0 ** -52
 # scale such a solve returned its initial guess, the next damage update saw no change and
 # the loop "converged" with the crack not advanced (measured with 0.03: the paper
 # benchmark's matrix crack never ran). Measured on `make run` (2 ranks, 2026-12-16,
-# docs/solvers.md "Inexact intermediate solves"): AT2 25.9 -> 15.2 s, AT1 48.5 -> 33.1 s,
-# the same onset, angles and final stress, peak within 1e-7; with 1.0 AT1's stress after
-# the crack differed by 1.6 %.
+# docs/solvers.md "Inexact intermediate solves", alternated with exact solves): AT2 27 ->
+# 15 s, AT1 48 -> 32 s, the same onset, angles and stress after the crack, the AT1 peak
+# within 2e-8; with 1.0 AT1's stress after the crack differed by 1.6 %.
 FORCING = 0.5
 KSP_RTOL_FRACTION = 0.1
 
