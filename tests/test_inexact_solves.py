@@ -60,18 +60,23 @@ def test_an_intermediate_solve_stops_at_the_forcing_term(plate_msh):
 
 
 def test_an_intermediate_damage_update_stops_at_the_forcing_term(plate_msh):
-    """The linear AT2-history d-solve from the same initial guess: with a damage change
-    `change` it stops once the residual fell by DAMAGE_FORCING * change (of its initial
-    residual, not of |b|), with fewer CG iterations than the exact solve; its tolerance
+    """The linear AT2-history d-solve from the same nonzero initial guess (the damage of a
+    slightly lower load, so the initial residual is far below |b|): with a damage change
+    `change` it stops once the residual fell by DAMAGE_FORCING * change of its initial
+    residual, not of |b|, with fewer CG iterations than the exact solve; its tolerance
     restored."""
     from pfpetsc.problem.simulation import Simulation
     sim = Simulation(plate_params(plate_msh))
-    sim.disp.set_load(4e-3)
-    sim.disp.solve()
     dmg = sim.dmg
     solver = dmg.solver
+    sim.disp.set_load(4e-3)
+    sim.disp.solve()
+    dmg.solve()                                    # d at 4e-3, exact
+    dmg.commit()
+    sim.disp.set_load(4.02e-3)
+    sim.disp.solve()
     d0 = dmg.x.copy()
-    assert d0.norm() == 0.0
+    assert d0.norm() > 0.0
     atol = solver.ksp.getTolerances()[1]
     change = 0.5
     out = {}
@@ -81,15 +86,21 @@ def test_an_intermediate_damage_update_stops_at_the_forcing_term(plate_msh):
         dmg.solve(change=c)
         out[c] = (solver._initial_norm(dmg.b, dmg.x), solver.stats["linear"] - l0)
         assert solver.ksp.getTolerances()[1] == atol
-    # d0 = 0: the initial residual is b (in the KSP's norm: Jacobi-preconditioned here)
-    assert solver.ksp.getNormType() == PETSc.KSP.NormType.PRECONDITIONED
+    assert solver.ksp.getNormType() == PETSc.KSP.NormType.PRECONDITIONED   # Jacobi's
     r0 = solver._initial_norm(dmg.b, d0)
-    assert out[change][0] <= DAMAGE_FORCING * change * r0
+    zero = d0.duplicate()
+    zero.zeroEntries()
+    eta = DAMAGE_FORCING * change
+    assert r0 < 0.1 * solver._initial_norm(dmg.b, zero)   # |r0| << |b|: the test can tell
+    assert out[change][0] <= eta * r0
     assert out[change][0] > 100 * out[0.0][0]
     assert out[change][1] < out[0.0][1]
 
 
 def test_forcing_zero_makes_every_solve_exact(plate_msh):
+    """-u_forcing 0: the setting of the forcing test above (an old factor, the damage
+    changed), where the default forcing stops early, gives an exact solve."""
+    import numpy as np
     from pfpetsc.problem.simulation import Simulation
     db = PETSc.Options()
     db["u_forcing"] = "0"
@@ -97,9 +108,36 @@ def test_forcing_zero_makes_every_solve_exact(plate_msh):
         sim = Simulation(plate_params(plate_msh))
     finally:
         db.delValue("u_forcing")
+    disp = sim.disp
+    disp.set_load(2e-3)
+    disp.solve()
+    disp.d[:] = np.random.default_rng(1).uniform(0.0, 0.3, size=len(disp.d))
+    b0 = disp.solver.pc.builds
+    disp.solve(change=0.5)
+    assert disp.solver.pc.builds == b0                     # on the old factor
+    assert _residual_norm(sim) <= disp.solver.snes.getTolerances()[1]
+
+
+def test_tolerances_are_restored_when_a_loose_solve_fails(plate_msh, monkeypatch):
+    from pfpetsc.problem.simulation import Simulation
+    from pfpetsc.solvers.petsc_opts import SolverError
+    sim = Simulation(plate_params(plate_msh))
+    solver = sim.disp.solver
+    rtols = (solver.snes.getTolerances()[0], solver.snes.getKSP().getTolerances()[0])
+    seen = []
+
+    def fail(x):
+        solver._set_tolerances(x)
+        seen.append(solver.snes.getTolerances()[0])
+        raise SolverError("displacement (SNES u_)", "DIVERGED_TEST", "")
+
+    monkeypatch.setattr(solver, "_solve_checked", fail)
     sim.disp.set_load(2e-3)
-    sim.disp.solve(change=0.5)
-    assert _residual_norm(sim) <= sim.disp.solver.snes.getTolerances()[1]
+    with pytest.raises(SolverError):
+        solver.solve(sim.disp.x, change=0.5)
+    assert seen == [FORCING * 0.5]                         # it was loose ...
+    assert (solver.snes.getTolerances()[0], solver.snes.getKSP().getTolerances()[0]) \
+        == rtols                                           # ... and is exact again
 
 
 def test_the_accepted_u_solve_of_every_step_is_exact(plate_msh, tmp_path, monkeypatch):
