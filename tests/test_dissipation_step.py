@@ -42,12 +42,14 @@ class Bar:
         self.h_acc = 0.0            # accepted history of psi
         self.d_acc = 0.0
         self.updates = 0
+        self.changes = []           # the `change` of every u-solve (intermediate: > 0)
 
     def g(self):
         return (1.0 - self.d) ** 2
 
     def solve_u_frozen(self, t, change=0.0):
         # series springs: force F = t / (1/ks + 1/(g ke)); the bar's strain F / (g ke)
+        self.changes.append(change)
         self.t = t
         f = t / (1.0 / self.ks + 1.0 / (self.g() * KE))
         self.e = f / (self.g() * KE)
@@ -98,17 +100,25 @@ def test_a_dissipation_step_meets_the_closed_form_of_a_softening_bar(ks, depth):
     bar.accept()
     step = DissipationStep(bar, tol=1e-10, max_it=300, depth=depth)
     loads, tau = [t], 0.04
+    loose = 0
     for _ in range(12):
         d_before = bar.bulk_dissipation()
+        bar.changes.clear()
         t, st = step.solve(t, tau, d_before)
         bar.accept()
         assert st.converged and st.staggered >= 2
+        # the u-solves inside the step are intermediate (the last damage change, the
+        # first one the tolerance), the one whose state is accepted exact
+        assert bar.changes[-1] == 0.0 and len(bar.changes) == st.staggered + 1
+        assert bar.changes[0] == step.tol and all(c >= 0.0 for c in bar.changes[:-1])
+        loose += sum(c > step.tol for c in bar.changes)
         assert abs(bar.bulk_dissipation() - d_before - tau) <= step.rtol * tau
         d, load, force = exact(bar.bulk_dissipation(), ks)
         assert bar.d == pytest.approx(d, rel=1e-8)
         assert t == pytest.approx(load, rel=1e-8)
         assert bar.g() * KE * bar.e == pytest.approx(force, rel=1e-8)
         loads.append(t)
+    assert loose > 0
     falls = np.diff(loads) < 0
     assert bar.d > 0.6
     if ks > 1:
