@@ -5,6 +5,7 @@ import json
 import os
 
 import pytest
+from mpi4py import MPI
 from petsc4py import PETSc
 
 from pfpetsc.problem.run import run_scene
@@ -200,6 +201,7 @@ def test_inexact_solves_give_the_results_of_exact_ones(tmp_path_factory):
             for k in ("u_forcing", "d_forcing"):
                 if db.hasName(k):
                     db.delValue(k)
+    MPI.COMM_WORLD.Barrier()                # rank 0 writes summary.json last
     s = {f: json.load(open(os.path.join(out[f], "summary.json"))) for f in out}
     h = {f: _history(out[f]) for f in out}
     assert s["default"]["onset_stress"] == pytest.approx(s["0"]["onset_stress"], rel=1e-6)
