@@ -117,6 +117,11 @@ class ElementScatter:
         A.setValuesLocalCSR(self.indptr, self.cols, self.values(K), addv=ADD)
 
 
+def _same(a: np.ndarray | None, b: np.ndarray | None) -> bool:
+    """Whether two optional arrays (the damage of a kernel cache) are both None or equal."""
+    return a is None if b is None else a is not None and np.array_equal(a, b)
+
+
 def scatter_add(nloc: int, dofs: np.ndarray, values: np.ndarray) -> np.ndarray:
     return np.bincount(dofs.ravel(), weights=values.ravel(), minlength=nloc)
 
@@ -221,8 +226,7 @@ class BulkOperator:
         (read-only). The last one is kept: the damage is fixed through a u-solve, whose
         residuals and Jacobians all need it (comparing d costs a hundredth of computing g)."""
         last = self._g
-        if last is not None and (d is None if last[0] is None else
-                                 d is not None and np.array_equal(last[0], d)):
+        if last is not None and _same(last[0], d):
             return last[1]
         g = np.ones(len(self.area))
         c = self.cracking
@@ -243,7 +247,7 @@ class BulkOperator:
         step (the comparison costs a hundredth of the kernel)."""
         last = self._last
         if (last is not None and np.array_equal(last[0], u) and np.array_equal(last[2], self.macro)
-                and (d is None if last[1] is None else d is not None and np.array_equal(last[1], d))):
+                and _same(last[1], d)):
             return last[3], last[4]
         _, (sig, C, _, _) = self.response(u, d, energies=False)
         self._last = (u.copy(), None if d is None else d.copy(), self.macro.copy(), sig, C)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from petsc4py import PETSc
 
-from .newton import REDUNDANT_MAX_RANKS, factor_options, use_switching
+from .newton import REDUNDANT_MAX_RANKS, factor_options, forcing_term, use_switching
 from .petsc_opts import SolverError, get_real, reason_name, set_defaults
 from .reuse import REBUILD_ITS, PreconditionerReuse
 from .switching import SwitchingCholesky
@@ -68,7 +68,7 @@ class LinearDamageSolver:
             self.pc.listener = self.switching
         self._x0 = A.createVecLeft()
         self._r = A.createVecLeft()
-        self._z = None
+        self._z = A.createVecLeft()
         # inexact intermediate solves (DAMAGE_FORCING): a damage update of the staggered
         # loop with the damage still moving stops once its residual fell by -d_forcing
         # times the last damage change (an absolute tolerance of that fraction of its
@@ -83,7 +83,7 @@ class LinearDamageSolver:
         an intermediate damage update (the last damage change), to the forcing term."""
         fresh = self.pc.update(self.A, self.ksp.getIterationNumber())
         x.copy(self._x0)
-        eta = self.forcing * min(float(change), 1.0)
+        eta = forcing_term(self.forcing, change)
         if eta > 0.0:
             self.ksp.setTolerances(atol=max(self._atol, eta * self._initial_norm(b, x)))
         try:
@@ -101,10 +101,8 @@ class LinearDamageSolver:
         self.ksp.setUp()       # (the solve's own set-up) resolves the default norm type
         if self.ksp.getNormType() != PETSc.KSP.NormType.PRECONDITIONED:
             return self._r.norm()
-        z = self._r.duplicate() if self._z is None else self._z
-        self._z = z
-        self.ksp.getPC().apply(self._r, z)
-        return z.norm()
+        self.ksp.getPC().apply(self._r, self._z)
+        return self._z.norm()
 
     def _solve_retried(self, b, x, fresh: bool) -> int:
         r, its = self._solve(b, x)

@@ -94,6 +94,11 @@ FORCING = 0.5
 KSP_RTOL_FRACTION = 0.1
 
 
+def forcing_term(forcing: float, change: float) -> float:
+    """eta of an intermediate solve after a damage change `change` (0: an exact solve)."""
+    return forcing * min(float(change), 1.0)
+
+
 def scaled_atol(scale: float, rel: float = ATOL_REL) -> float:
     """The absolute residual tolerance for a force scale: `rel` of it, and never below
     the residual's round-off (nor zero, so a problem at rest converges at once)."""
@@ -179,16 +184,14 @@ class NewtonSolver:
         for an intermediate solve of the staggered loop, the last damage change (the solve
         then stops once its residual fell by FORCING * min(change, 1)); 0 for a solve whose
         result is used."""
-        self._loose = self.forcing * min(float(change), 1.0)
-        if self._loose <= 0.0:
-            return self._solve_checked(x)
+        loose = self._loose = forcing_term(self.forcing, change)
         try:
             return self._solve_checked(x)
         finally:
-            # the KSP serves tangent_solve too: exact tolerances outside such a solve
             self._loose = 0.0
-            self.snes.setTolerances(rtol=self._rtols[0])
-            self.snes.getKSP().setTolerances(rtol=self._rtols[1])
+            if loose > 0.0:   # the KSP serves tangent_solve too: exact tolerances again
+                self.snes.setTolerances(rtol=self._rtols[0])
+                self.snes.getKSP().setTolerances(rtol=self._rtols[1])
 
     def _solve_checked(self, x: PETSc.Vec) -> int:
         if self.pc.enabled:

@@ -82,6 +82,9 @@ class AlternateMinimisation:
         if self.anderson is not None:
             self.anderson.reset()
         for it in range(1, self.max_it + 1):
+            # the damage change an intermediate solve is loosened by (newton.FORCING); the
+            # first of a step, before any damage update, at the one the loop converges at
+            change = self.tol if it == 1 else dd
             # The interface may only break from a state in equilibrium with its damage
             # (the last damage update below tol): breaking on the first u-solve of a step,
             # still with the previous step's damage, made the onset load depend on the
@@ -89,10 +92,8 @@ class AlternateMinimisation:
             if dmg is None or dd < self.tol:
                 passes = disp.solve_with_failure()
             else:
-                # an intermediate solve: it only feeds the next damage update, so it may
-                # stop early (newton.FORCING); the first of a step, before any damage
-                # update, at the change the loop converges at
-                disp.solve(change=self.tol if it == 1 else dd)
+                # an intermediate solve: it only feeds the next damage update
+                disp.solve(change=change)
                 passes = []
             st.failure_passes.extend(passes)
             nb = sum(passes)
@@ -109,7 +110,7 @@ class AlternateMinimisation:
             # intermediate too (bounded.DAMAGE_FORCING): the accepted d is the output of
             # an update whose change was below tol, solved to a fraction DAMAGE_FORCING *
             # (the change before it) of its initial residual
-            dd = dmg.solve(change=self.tol if it == 1 else dd)
+            dd = dmg.solve(change=change)
             st.damage_its += 1
             mapped = dmg.x.copy() if self.acceleration != "none" else None
             if self.acceleration == "overrelax" and self.omega != 1.0:
