@@ -80,6 +80,11 @@ def test_single_fiber_shows_the_failure_sequence(runs):
     it = s["iterations"]
     assert it["u_linesearch_unresolved"] == 0
     assert it["u_linesearch_residuals"] >= it["u_steps_shortened"] >= 0
+    # the peak memory is recorded (its value is checked in test_summary_memory)
+    mem, cells = s["memory"], sum(s["mesh"]["cells"].values()) + s["mesh"]["cohesive_cells"]
+    assert 0 < mem["peak_rss_mib_max_rank"] <= mem["peak_rss_mib_all_ranks"]
+    assert mem["kib_per_cell"] == pytest.approx(mem["peak_rss_mib_all_ranks"] * 1024 / cells,
+                                                rel=1e-3)
 
 
 @pytest.mark.mpi

@@ -1,6 +1,8 @@
 """summary.json: the record of a run (docs: README, "Outputs of pfpetsc run")."""
 from __future__ import annotations
 
+import resource
+import sys
 import time
 from dataclasses import asdict
 
@@ -70,10 +72,30 @@ def build_summary(run) -> dict:
         "iterations": dict(asdict(st.totals), step_retries=run.controller.retries),
         "time_per_phase": phases,
         "mesh": run.mesh_summary,
+        "memory": memory_summary(mc, run.mesh_summary),
         "version": _version(),
         "date": time.strftime("%Y-%m-%d %H:%M:%S"),
     })
     return out
+
+
+def peak_rss_mib() -> float:
+    """This process's peak resident set so far, MiB (getrusage: KiB on Linux, bytes on
+    macOS)."""
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return peak / (1024.0 ** 2 if sys.platform == "darwin" else 1024.0)
+
+
+def memory_summary(mc, mesh: dict) -> dict:
+    """Collective: the peak resident sets of the ranks (largest and sum), and the sum per
+    cell (triangles and cohesive cells) -- the figure a cluster job is sized by."""
+    mine = peak_rss_mib()
+    largest, total = mc.allreduce(mine, op=MPI.MAX), mc.allreduce(mine, op=MPI.SUM)
+    cells = mesh.get("cells")
+    n = (sum(int(v) for v in cells.values()) if isinstance(cells, dict) else int(cells or 0)) \
+        + int(mesh.get("cohesive_cells") or 0)
+    return {"peak_rss_mib_max_rank": round(largest, 1), "peak_rss_mib_all_ranks": round(total, 1),
+            "kib_per_cell": round(total * 1024.0 / n, 3) if n else None}
 
 
 def _version() -> str:
