@@ -250,7 +250,8 @@ SECTIONS: Dict[str, Dict[str, Key]] = {
         Key("staggered_tol", "float", 1e-3, "Tolerance on the damage increment (L-inf norm) "
             "between staggered iterations.", "-", check=POSITIVE, allowed="> 0"),
         Key("acceleration", "enum", "anderson", "Acceleration of the staggered iterations "
-            "(anderson: measured 2.4x faster than none on the coarse benchmark).",
+            "(anderson: nearer the converged answer than none at the same staggered_tol, and "
+            "12 % faster on rve-tension; docs/solvers.md).",
             choices=("none", "overrelax", "anderson")),
         Key("overrelax", "float", 1.4, "Over-relaxation factor w (acceleration = "
             '"overrelax").', "-", check=_half_open(1.0, 2.0, "w"), allowed="1 <= w < 2"),

@@ -160,13 +160,13 @@ def run_pfpetsc(scene: str, out: str, sets, petsc) -> dict:
             "log": p.stdout[-4000:] + p.stderr[-4000:], "summary": summ}
 
 
-def run_peer(xdmf: str, out_json: str, problem: str) -> dict:
+def run_peer(xdmf: str, out_json: str, problem: str, tol: float = TOL) -> dict:
     p = PROBLEMS[problem]
     if p["inclusion"] is not None:
         raise SystemExit("the peer script models the matrix-only plate; the fiber "
                          "problem is pfpetsc-only for now")
     cmd = [SYS_PY, PEER, xdmf, out_json, "--steps", str(STEPS), "--inc", str(p.get("inc", INC)),
-           "--tol", str(TOL), "--E", str(p["E"]), "--nu", str(p["nu"]), "--Gc", str(p["Gc"]),
+           "--tol", str(tol), "--E", str(p["E"]), "--nu", str(p["nu"]), "--Gc", str(p["Gc"]),
            "--ell", str(p["ell"]), "--k", str(K), "--half", str(p["half"])]
     t = time.perf_counter()
     r = subprocess.run(cmd, env=one_core_env(), capture_output=True, text=True)
@@ -206,8 +206,15 @@ def main(argv=None):
                     help="scene override for pfpetsc (repeatable)")
     ap.add_argument("--pfpetsc-only", action="store_true")
     ap.add_argument("--label", default="pfpetsc defaults")
+    ap.add_argument("--peer-tol", type=float, default=TOL,
+                    help=f"the peer's staggered tolerance (default {TOL:g}, the problem's): "
+                         "a smaller one compares at equal accuracy (plain alternate "
+                         "minimisation stops further from its fixed point than pfpetsc's "
+                         "accelerated one)")
     a, petsc = ap.parse_known_args(argv)
     petsc = [x for x in petsc if x != "--"]
+    if not a.peer_tol > 0:
+        ap.error(f"--peer-tol {a.peer_tol}: allowed a tolerance > 0")
     if not a.pfpetsc_only:
         ensure_dolfin()
     os.makedirs(a.work, exist_ok=True)
@@ -226,7 +233,8 @@ def main(argv=None):
             print(f"  pfpetsc: {ours['wall_s']:.1f} s (process {ours['process_s']:.1f} s), "
                   f"{ours['staggered']} staggered, peak {ours['peak_stress']:.6f}", flush=True)
             if not a.pfpetsc_only:
-                peer = run_peer(base + ".xdmf", base + f"_peer{rep}.json", a.problem)
+                peer = run_peer(base + ".xdmf", base + f"_peer{rep}.json", a.problem,
+                                a.peer_tol)
                 row["peer"] = peer
                 row["cmp"] = compare(ours, peer)
                 print(f"  fenics:  {peer['wall_s']:.1f} s (process {peer['process_s']:.1f} s), "
