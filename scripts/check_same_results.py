@@ -50,8 +50,9 @@ CASES = {
     "half": ("single-fiber-half", ["mesh.h_fine=0.002"]),
     "two-fibers": ("two-fibers", ["mesh.h_fine=0.002"]),
 }
-# summary.json keys that are timings, dates or versions: never compared
-SKIP_SUMMARY = {"wall_time_s", "date", "version", "time_per_phase", "build_time_s", "scene"}
+# summary.json keys that are timings, memory, dates or versions: never compared
+SKIP_SUMMARY = {"wall_time_s", "date", "version", "time_per_phase", "build_time_s", "scene",
+                "memory"}
 SKIP_HISTORY = {"wall_time_s"}
 
 

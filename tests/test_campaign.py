@@ -4,6 +4,7 @@ tables are checked against the runs' own files."""
 import json
 import os
 import re
+import shutil
 import subprocess
 import sys
 
@@ -47,6 +48,7 @@ def test_bad_campaign_input_is_one_message(tmp_path, key, value):
     assert "sbatch" not in res.stdout
 
 
+@pytest.mark.skipif(shutil.which("mpirun") is None, reason="needs mpirun")
 def test_local_campaign_gives_tables_that_match_its_runs(tmp_path):
     kw = dict(LOCAL="1", RANKS="1 2", STRONG_FIBERS="4", FIBERS_PER_RANK="2", STEPS="3",
               SETS="--set mesh.h_fine=0.0012 --set mesh.h_coarse=0.002")
@@ -66,6 +68,7 @@ def test_local_campaign_gives_tables_that_match_its_runs(tmp_path):
 
     again = campaign(tmp_path, **kw)             # finished runs are not repeated
     assert again.returncode == 0 and again.stdout.count("done already") == 4
+    (camp / "weak-np4.out").write_text("srun: error\n")   # a job that died before pfpetsc
 
     md = tmp_path / "tables.md"
     tab = subprocess.run([sys.executable, TABLE, str(camp), "--md", str(md)], env=env(),
@@ -73,11 +76,12 @@ def test_local_campaign_gives_tables_that_match_its_runs(tmp_path):
     assert tab.returncode == 0, tab.stderr
     assert md.read_text() == tab.stdout
 
+    saved = list(sys.path)
     sys.path.insert(0, os.path.dirname(TABLE))
     try:
         import campaign_table
     finally:
-        sys.path.pop(0)
+        sys.path[:] = saved
     rows = campaign_table.collect(str(camp), "")
     for mode in rows:
         campaign_table.add_scaling(rows[mode], mode)
@@ -101,8 +105,10 @@ def test_local_campaign_gives_tables_that_match_its_runs(tmp_path):
     c1, c2 = t["weak-np1"]["cells"], t["weak-np2"]["cells"] / 2
     assert t["weak-np2"]["efficiency"] == pytest.approx(
         (t_stag("weak-np1") / c1) / (t_stag("weak-np2") / c2))
-    # every completed run is a row of its table
+    # every completed run is a row of its table; the dead job is listed
     assert tab.stdout.count("\n| 1 |") == 2 and tab.stdout.count("\n| 2 |") == 2
+    assert re.search(r"Not completed .*: weak-np4\n", tab.stdout)
+    assert "Warning" not in tab.stdout
 
 
 def test_table_of_a_folder_without_runs_is_one_message(tmp_path):

@@ -189,7 +189,7 @@ def test_report_remakes_plots_and_a_lost_summary(runs, capsys):
 def test_kill_minus_9_and_restart_gives_the_same_summary(tmp_path):
     """A run killed with SIGKILL after its third checkpoint, then continued with
     --restart, ends with the summary of an uninterrupted run (everything but the wall
-    times and the date)."""
+    times, the date and the memory)."""
     import signal
     import subprocess
     import sys
@@ -215,7 +215,7 @@ def test_kill_minus_9_and_restart_gives_the_same_summary(tmp_path):
         a = json.load(f)
     with open(cut / "summary.json") as f:
         b = json.load(f)
-    for k in ("wall_time_s", "date", "time_per_phase"):
+    for k in ("wall_time_s", "date", "time_per_phase", "memory"):   # measurements
         a.pop(k), b.pop(k)
     assert a.keys() == b.keys()
     for k in a:

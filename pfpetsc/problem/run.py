@@ -29,7 +29,7 @@ from .loading import LOAD_COLUMNS
 from .observers import StepRecord, field_payload, standard_observers
 from .simulation import Simulation
 from .state import RunState, StateError
-from .summary import build_summary
+from .summary import build_summary, reset_peak_rss
 
 CHECKPOINT_DIR = "checkpoint"
 
@@ -47,6 +47,7 @@ class Run:
         self.state = RunState()
         self.stop_message = ""
         self._summary = None
+        reset_peak_rss()        # summary.json's "memory" is this run's, not the process's
         self._t0 = time.perf_counter()
 
     # set-up -------------------------------------------------------------------------------

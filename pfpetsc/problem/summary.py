@@ -79,16 +79,46 @@ def build_summary(run) -> dict:
     return out
 
 
+def _status_kib(field: str):
+    """A "VmXXX:" line of /proc/self/status in KiB, None where there is none (not Linux)."""
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith(field + ":"):
+                    return int(line.split()[1])
+    except (OSError, ValueError, IndexError):
+        pass
+    return None
+
+
+def reset_peak_rss() -> None:
+    """Start this process's peak resident set afresh (Linux: /proc/self/clear_refs "5"),
+    so a run inside a longer process (tests, scripts) records its own peak. No-op where
+    that is not possible."""
+    try:
+        with open("/proc/self/clear_refs", "w") as f:
+            f.write("5")
+    except OSError:
+        pass
+
+
 def peak_rss_mib() -> float:
-    """This process's peak resident set so far, MiB (getrusage: KiB on Linux, bytes on
-    macOS)."""
+    """This process's peak resident set since it started or since `reset_peak_rss`, MiB.
+    Linux: VmHWM of this process's memory map. getrusage's ru_maxrss is only the fallback:
+    it keeps the peak of the process this one was exec'd from (a 300 MiB parent
+    shows through) and is never reset."""
+    kib = _status_kib("VmHWM")
+    if kib is not None:
+        return kib / 1024.0
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     return peak / (1024.0 ** 2 if sys.platform == "darwin" else 1024.0)
 
 
 def memory_summary(mc, mesh: dict) -> dict:
-    """Collective: the peak resident sets of the ranks (largest and sum), and the sum per
-    cell (triangles and cohesive cells) -- the figure a cluster job is sized by."""
+    """Collective: the peak resident sets of the ranks since the run started (largest and
+    sum; a restarted run: since the restart), and the sum per cell (triangles and cohesive
+    cells). The largest rank sizes a cluster job's memory per task (rank 0 also builds the
+    serial mesh); the sum per cell is the figure to compare between sizes."""
     mine = peak_rss_mib()
     largest, total = mc.allreduce(mine, op=MPI.MAX), mc.allreduce(mine, op=MPI.SUM)
     cells = mesh.get("cells")

@@ -251,7 +251,7 @@ SECTIONS: Dict[str, Dict[str, Key]] = {
             "between staggered iterations.", "-", check=POSITIVE, allowed="> 0"),
         Key("acceleration", "enum", "anderson", "Acceleration of the staggered iterations "
             "(anderson: nearer the converged answer than none at the same staggered_tol, and "
-            "12 % faster on rve-tension; docs/solvers.md).",
+            "12 % less time on rve-tension; docs/solvers.md).",
             choices=("none", "overrelax", "anderson")),
         Key("overrelax", "float", 1.4, "Over-relaxation factor w (acceleration = "
             '"overrelax").', "-", check=_half_open(1.0, 2.0, "w"), allowed="1 <= w < 2"),

@@ -5,56 +5,84 @@ scaling from the run folders ``<dir>/strong-np<R><tag>`` and ``<dir>/weak-np<R><
     python scripts/bench/campaign_table.py results/scaling [--tag _gamg] [--md out.md]
 
 Per run (summary.json, history.csv): cells (triangles + cohesive cells) and cells per
-rank, time per staggered iteration over the load steps after the first (the first holds
-the set-up), the set-up + first step, Newton and Krylov iterations per Newton step (the
-preconditioner's robustness across rank counts), and the peak memory (summary.json
-"memory": the ranks' sum, and per cell). Strong scaling: speed-up and parallel efficiency
-against the smallest rank count present. Weak scaling: efficiency
-t(R0) / t(R) scaled by the cells per rank, (t(R0) / c(R0)) / (t(R) / c(R)), with c the
-cells per rank. Runs that failed or are missing are listed, not left out silently.
+rank; the time per staggered iteration over the load steps after the first (the first
+holds the set-up); the set-up + first step; Newton iterations (the run's total) and
+Krylov iterations per Newton step (the preconditioner's robustness across rank counts);
+the peak memory (summary.json "memory": the largest rank's, which sizes the memory per
+task, the ranks' sum, and the sum per cell). Strong scaling: speed-up and parallel
+efficiency against the smallest rank count present. Weak scaling: the efficiency
+(t(R0) / c(R0)) / (t(R) / c(R)), t the time per staggered iteration and c the cells per
+rank. Runs that failed, stopped early or left only their job log are listed, not left
+out silently.
 """
 from __future__ import annotations
 
 import argparse
+import csv
+import json
 import os
 import re
 import sys
 import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-import cli_runs  # noqa: E402
 from scaling import measure  # noqa: E402
 
 
+def _read(path: str) -> dict:
+    """summary.json (None if missing or unreadable) and history.csv rows of a run folder."""
+    res = {"summary": None, "history": []}
+    try:
+        with open(os.path.join(path, "summary.json")) as f:
+            res["summary"] = json.load(f)
+    except (OSError, ValueError):
+        pass
+    try:
+        with open(os.path.join(path, "history.csv"), newline="") as f:
+            res["history"] = list(csv.DictReader(f))
+    except OSError:
+        pass
+    return res
+
+
+def usable(row: dict) -> bool:
+    """A completed run with a time per staggered iteration (two steps or more)."""
+    return bool(row.get("completed") and row.get("t_stag_s"))
+
+
 def collect(folder: str, tag: str) -> dict:
-    """{mode: [row, ...]} sorted by ranks; a row without "t_stag_s" is a failed run."""
-    pat = re.compile(rf"^(strong|weak)-np(\d+){re.escape(tag)}$")
-    out = {"strong": [], "weak": []}
+    """{mode: [row, ...]} sorted by ranks. A run whose job left only its log
+    (``<run>.out``, no folder: it failed before pfpetsc started) is a row too, unusable."""
+    pat = re.compile(rf"^(strong|weak)-np(\d+){re.escape(tag)}(\.out)?$")
+    out = {"strong": {}, "weak": {}}
     for name in sorted(os.listdir(folder)):
         m = pat.match(name)
-        path = os.path.join(folder, name)
-        if not m or not os.path.isdir(path):
+        if not m:
             continue
-        res = {}
-        cli_runs._read_results(res, path, folder, name)
-        row = {"run": name, "ranks": int(m.group(2))}
-        row.update(measure({"summary": res.get("summary"), "history": res.get("history")}))
-        s = res.get("summary") or {}
-        mem = s.get("memory") or {}
-        row["mem_mib"] = mem.get("peak_rss_mib_all_ranks")
-        row["kib_per_cell"] = mem.get("kib_per_cell")
-        row["completed"] = bool(s.get("completed"))
-        if row.get("cells"):
-            row["cells"] += int((s.get("mesh") or {}).get("cohesive_cells") or 0)
-            row["cells_per_rank"] = row["cells"] / row["ranks"]
-        out[m.group(1)].append(row)
-    for rows in out.values():
-        rows.sort(key=lambda r: r["ranks"])
-    return out
+        run = name[:-4] if m.group(3) else name
+        path = os.path.join(folder, run)
+        rows = out[m.group(1)]
+        if run in rows or (m.group(3) and os.path.isdir(path)):
+            continue
+        row = {"run": run, "ranks": int(m.group(2))}
+        if os.path.isdir(path):
+            res = _read(path)
+            row.update(measure(res))
+            s = res["summary"] or {}
+            mem = s.get("memory") or {}
+            row["mem_mib"] = mem.get("peak_rss_mib_all_ranks")
+            row["mem_max_rank_mib"] = mem.get("peak_rss_mib_max_rank")
+            row["kib_per_cell"] = mem.get("kib_per_cell")
+            row["completed"] = bool(s.get("completed"))
+            if row.get("cells"):
+                row["cells"] += int(row.get("cohesive_cells") or 0)
+                row["cells_per_rank"] = row["cells"] / row["ranks"]
+        rows[run] = row
+    return {mode: sorted(rows.values(), key=lambda r: r["ranks"]) for mode, rows in out.items()}
 
 
 def add_scaling(rows: list, mode: str) -> None:
-    ok = [r for r in rows if r.get("completed") and r.get("t_stag_s")]
+    ok = [r for r in rows if usable(r)]
     if not ok:
         return
     b = ok[0]
@@ -71,23 +99,27 @@ COLS = [("ranks", "ranks", "{}"), ("cells", "cells", "{}"),
         ("cells_per_rank", "cells/rank", "{:.0f}"), ("dofs", "unknowns", "{}"),
         ("t_step1_s", "set-up + step 1 [s]", "{:.3g}"),
         ("t_stag_s", "per staggered it. [s]", "{:.3g}"), ("speedup", "speed-up", "{:.2f}"),
-        ("efficiency", "efficiency", "{:.2f}"), ("newton", "Newton", "{}"),
-        ("linear_per_newton", "Krylov/Newton", "{}"), ("mem_mib", "memory [MiB]", "{:.0f}"),
-        ("kib_per_cell", "KiB/cell", "{:.2f}")]
+        ("efficiency", "efficiency", "{:.2f}"), ("newton", "Newton (run)", "{}"),
+        ("linear_per_newton", "Krylov/Newton", "{}"),
+        ("mem_max_rank_mib", "memory, largest rank [MiB]", "{:.0f}"),
+        ("mem_mib", "memory, all ranks [MiB]", "{:.0f}"), ("kib_per_cell", "KiB/cell", "{:.2f}")]
 
 
 def table(rows: list, mode: str) -> str:
     cols = [c for c in COLS if not (mode == "weak" and c[0] == "speedup")]
     lines = ["| " + " | ".join(c[1] for c in cols) + " |", "|" + "---|" * len(cols)]
-    for r in rows:
-        if not (r.get("completed") and r.get("t_stag_s")):
-            continue
+    for r in filter(usable, rows):
         lines.append("| " + " | ".join("-" if r.get(k) is None else f.format(r[k])
                                        for k, _, f in cols) + " |")
-    bad = [r["run"] for r in rows if not (r.get("completed") and r.get("t_stag_s"))]
+    bad = [r["run"] for r in rows if not usable(r)]
     if bad:
-        lines += ["", "Not completed (no summary.json, stopped early, or one step only): "
-                  + ", ".join(bad)]
+        lines += ["", "Not completed (no folder, no summary.json, stopped early, or one step "
+                  "only; see <run>.out): " + ", ".join(bad)]
+    sizes = {r["cells"] for r in filter(usable, rows)}
+    if mode == "strong" and len(sizes) > 1:
+        lines += ["", "**Warning:** the strong-scaling runs have different meshes "
+                  f"({sorted(sizes)} cells): the folder mixes two problems (use another TAG "
+                  "or OUT)."]
     return "\n".join(lines)
 
 

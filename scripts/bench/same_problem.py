@@ -32,6 +32,7 @@ import argparse
 import csv
 import datetime
 import json
+import math
 import os
 import platform
 import shlex
@@ -152,7 +153,8 @@ def run_pfpetsc(scene: str, out: str, sets, petsc) -> dict:
         rows = list(csv.DictReader(f))
     steps = [{"strain": float(r["strain_x"]), "stress": float(r["stress_x"]),
               "staggered": int(r["staggered"])} for r in rows if int(r["step"]) > 0]
-    # the load history: from the step-0 row (written after the set-up) to the last step
+    # the load history: from the step-1 row to the last (history.csv has no row for the
+    # set-up, so step 1, ~0.5 % of the history, is left out of the time but not the count)
     wall = float(rows[-1]["wall_time_s"]) - float(rows[0]["wall_time_s"])
     return {"code": "pfpetsc", "wall_s": wall,
             "process_s": proc, "staggered": sum(s["staggered"] for s in steps),
@@ -213,8 +215,8 @@ def main(argv=None):
                          "accelerated one)")
     a, petsc = ap.parse_known_args(argv)
     petsc = [x for x in petsc if x != "--"]
-    if not a.peer_tol > 0:
-        ap.error(f"--peer-tol {a.peer_tol}: allowed a tolerance > 0")
+    if not 0 < a.peer_tol < math.inf:
+        ap.error(f"--peer-tol {a.peer_tol}: allowed a finite tolerance > 0")
     if not a.pfpetsc_only:
         ensure_dolfin()
     os.makedirs(a.work, exist_ok=True)
@@ -229,7 +231,7 @@ def main(argv=None):
               f"unknowns", flush=True)
         for rep in range(a.repeat):
             ours = run_pfpetsc(base + ".toml", base + f"_run{rep}", a.sets, petsc)
-            row = {"size": size, "h": h, **info, "rep": rep, "ours": ours}
+            row = {"size": size, "h": h, **info, "rep": rep, "ours": ours, "peer_tol": a.peer_tol}
             print(f"  pfpetsc: {ours['wall_s']:.1f} s (process {ours['process_s']:.1f} s), "
                   f"{ours['staggered']} staggered, peak {ours['peak_stress']:.6f}", flush=True)
             if not a.pfpetsc_only:
