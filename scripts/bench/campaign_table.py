@@ -18,31 +18,14 @@ out silently.
 from __future__ import annotations
 
 import argparse
-import csv
-import json
 import os
 import re
 import sys
 import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import cli_runs  # noqa: E402
 from scaling import measure  # noqa: E402
-
-
-def _read(path: str) -> dict:
-    """summary.json (None if missing or unreadable) and history.csv rows of a run folder."""
-    res = {"summary": None, "history": []}
-    try:
-        with open(os.path.join(path, "summary.json")) as f:
-            res["summary"] = json.load(f)
-    except (OSError, ValueError):
-        pass
-    try:
-        with open(os.path.join(path, "history.csv"), newline="") as f:
-            res["history"] = list(csv.DictReader(f))
-    except OSError:
-        pass
-    return res
 
 
 def usable(row: dict) -> bool:
@@ -66,7 +49,7 @@ def collect(folder: str, tag: str) -> dict:
             continue
         row = {"run": run, "ranks": int(m.group(2))}
         if os.path.isdir(path):
-            res = _read(path)
+            res = cli_runs.read_run(path)
             row.update(measure(res))
             s = res["summary"] or {}
             mem = s.get("memory") or {}

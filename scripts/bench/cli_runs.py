@@ -208,12 +208,19 @@ def _read_json(path):
         return None
 
 
-def _read_results(res: dict, out: str, work: str, name: str) -> None:
-    res["summary"] = _read_json(os.path.join(out, "summary.json"))
+def read_run(out: str) -> dict:
+    """A run folder's results: {"summary": summary.json (None if missing or unreadable),
+    "history": the history.csv rows (None if missing)}."""
+    res = {"summary": _read_json(os.path.join(out, "summary.json")), "history": None}
     hist = os.path.join(out, "history.csv")
     if os.path.exists(hist):
         with open(hist, newline="") as f:
             res["history"] = list(csv.DictReader(f))
+    return res
+
+
+def _read_results(res: dict, out: str, work: str, name: str) -> None:
+    res.update(read_run(out))
 
 
 def total_dofs(summary: dict):

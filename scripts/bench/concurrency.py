@@ -26,6 +26,9 @@ import subprocess
 import sys
 import time
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import cli_runs  # noqa: E402
+
 
 def worker(path: str, reps: int) -> dict:
     from petsc4py import PETSc
@@ -72,8 +75,7 @@ def worker(path: str, reps: int) -> dict:
 
 
 def launch(path: str, reps: int, n: int) -> list:
-    env = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1",
-               OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
+    env = cli_runs.run_env()
     cmd = ["mpirun", "-n", str(n), "--bind-to", "core", sys.executable,
            os.path.abspath(__file__), "--worker", path, "--reps", str(reps)]
     p = subprocess.run(cmd, env=env, capture_output=True, text=True)
