@@ -311,3 +311,47 @@ def test_a_periodic_user_mesh_runs_as_the_generated_cell(tmp_path):
     assert sa.V.global_size == sb.V.global_size
     assert np.allclose(sb.homogenized_stress(), sa.homogenized_stress(), rtol=1e-8,
                        atol=1e-8 * abs(sa.homogenized_stress()[0]))
+
+
+@pytest.mark.mpi
+def test_near_null_space_is_rigid_away_from_the_seam():
+    """The near-null space handed to GAMG on a periodic cell: three orthonormal vectors
+    (both translations and the rotation, issue 17) that the stiffness maps to zero force at
+    every vertex off the seam cells and away from the pinned vertex, where the modes are
+    rigid; a dilation or a shear field is not (the check can fail)."""
+    lm = local_mesh(small_mesh())
+    dp = problem(lm, params(BONDED), Loading(np.array([1e-3, 0.0, 0.0]), (True, True, True)))
+    dp.jacobian(dp.x, dp.A)
+    off = np.zeros(len(lm.coords), dtype=bool)       # vertices where a mode is not rigid
+    off[lm.tri[dp.bulk.seam].ravel()] = True
+    pinned = dp.V.constrained.any(axis=1)
+    off[lm.tri[np.any(pinned[lm.tri], axis=1)].ravel()] = True
+    off[lm.coh[np.any(pinned[lm.coh], axis=1)].ravel()] = True
+    comm = lm.comm
+
+    def force_off_seam(g):
+        y = g.duplicate()
+        dp.A.mult(g, y)
+        loc = dp.V.local_vec()
+        loc.zeroEntries()
+        dp.V.to_local(y, loc)
+        f = np.abs(loc.getArray()[dp.V.vdof[dp.V.vertex_mask]])
+        inner = f[~off[dp.V.vertex_mask]]
+        return (comm.allreduce(float(inner.max()) if inner.size else 0.0, op=MPI.MAX)
+                / comm.allreduce(float(f.max()) if f.size else 0.0, op=MPI.MAX))
+
+    modes = dp._rigid_modes().getVecs()
+    assert len(modes) == 3
+    gram = np.array([[a.dot(b) for b in modes] for a in modes])
+    assert np.allclose(gram, np.eye(3), atol=1e-12)
+    for v in modes:
+        assert force_off_seam(v) < 1e-10
+    x, m = lm.coords, dp.V.vertex_mask
+    for fx, fy in ((x[m, 0], x[m, 1]), (x[m, 1], x[m, 0])):     # dilation, shear
+        loc = dp.V.local_vec()
+        a = loc.getArray()
+        a[:] = 0.0
+        a[dp.V.vdof[m, 0]], a[dp.V.vdof[m, 1]] = fx, fy
+        g = dp.V.global_vec()
+        dp.V.dm.localToGlobal(loc, g, addv=PETSc.InsertMode.INSERT_VALUES)
+        assert force_off_seam(g) > 1e-3

@@ -326,11 +326,17 @@ class DisplacementProblem:
 
     def _rigid_modes(self):
         """Near-null space for GAMG: two translations and the in-plane rotation, on the
-        free dofs (constrained dofs are not in the global vector)."""
+        free dofs (constrained dofs are not in the global vector).
+
+        The rotation is kept on a periodic cell too: it is no mode of the periodic problem,
+        but AMG builds its coarse spaces from the near-null space restricted to small
+        aggregates, where the rotation is as good a near-kernel as anywhere (only the
+        aggregates on the seam see its jump). Without it GAMG needed 135 instead of 101 CG
+        iterations on the intact 50-fiber RVE and 262 instead of 134 with a crack through
+        the cell (scripts/bench/iterations.py, 1 rank, 2026-12-17)."""
         vecs = []
         x = self.lm.coords
-        # a periodic cell has no rotation mode (it is not periodic)
-        for mode in range(2 if self.periodic else 3):
+        for mode in range(3):
             loc = self.V.local_vec()
             a = loc.getArray()
             m = self.V.vertex_mask
