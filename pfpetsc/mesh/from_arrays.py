@@ -167,13 +167,63 @@ def _assign_fibers(source, pts, iface, fibers, bounds):
         return fibers, np.zeros(0, dtype=np.int64)
     if not fibers:
         raise MeshError(f"{source}: interface edges but no fibers given")
-    c = np.asarray(fibers, dtype=np.float64)
-    mid = pts[iface].mean(axis=1)
     # Nearest circle: |distance to centre - R| is ~h^2/(8R) on the
     # right fiber and at least the fiber gap on any other.
-    dist = np.abs(np.hypot(mid[:, None, 0] - c[None, :, 0],
-                           mid[:, None, 1] - c[None, :, 1]) - c[None, :, 2])
-    return fibers, np.argmin(dist, axis=1).astype(np.int64)
+    return fibers, nearest_circle(pts[iface].mean(axis=1), np.asarray(fibers, dtype=np.float64))
+
+
+def _circle_distance(p: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """|distance from points p to the centres c - R|, elementwise (broadcasting)."""
+    return np.abs(np.hypot(p[..., 0] - c[..., 0], p[..., 1] - c[..., 1]) - c[..., 2])
+
+
+def nearest_circle(points: np.ndarray, circles: np.ndarray, block: int = 4096) -> np.ndarray:
+    """For each point, the index of the circle (cx, cy, R) minimising |distance to the
+    centre - R|, the lowest index on ties: what np.argmin over the (points x circles)
+    distance matrix gives, without that matrix (at 4000 fibers it held 49k x 4k doubles
+    three times over and was most of the 20.9 GB peak of the mesh build, issue 17).
+
+    Candidates are the centres in the 3 x 3 cells of a grid of side g > max R around each
+    point. A centre outside them is at least g away, so its circle is at least g - max R
+    from the point: a best candidate below that is the global minimum; the points whose
+    best is not (none on a fiber's interface) are searched over all circles, in blocks."""
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    circles = np.asarray(circles, dtype=np.float64).reshape(-1, 3)
+    n = len(points)
+    arg = np.full(n, -1, dtype=np.int64)
+    if n == 0 or len(circles) == 0:
+        return arg
+    rmax = float(circles[:, 2].max())
+    g = 1.01 * rmax if rmax > 0 else 1.0
+    lo = np.minimum(circles[:, :2].min(axis=0), points.min(axis=0))
+    cell_c = np.floor((circles[:, :2] - lo) / g).astype(np.int64) + 1
+    cell_p = np.floor((points - lo) / g).astype(np.int64) + 1
+    width = int(max(cell_c[:, 0].max(), cell_p[:, 0].max())) + 2
+    key = cell_c[:, 0] + width * cell_c[:, 1]
+    order = np.argsort(key, kind="stable")
+    sorted_key = key[order]
+    per_cell = int(np.bincount(key).max())
+    best = np.full(n, np.inf)
+    for dx in (-1, 0, 1):
+        for dy in (-1, 0, 1):
+            q = (cell_p[:, 0] + dx) + width * (cell_p[:, 1] + dy)
+            first = np.searchsorted(sorted_key, q, "left")
+            end = np.searchsorted(sorted_key, q, "right")
+            for j in range(per_cell):
+                ok = first + j < end
+                if not ok.any():
+                    continue
+                k = order[np.minimum(first + j, len(order) - 1)]
+                d = _circle_distance(points, circles[k])
+                better = ok & ((d < best) | ((d == best) & (k < arg)))
+                best[better] = d[better]
+                arg[better] = k[better]
+    unsure = np.flatnonzero(best >= g - rmax)
+    for s in range(0, len(unsure), block):
+        rows = unsure[s:s + block]
+        arg[rows] = np.argmin(_circle_distance(points[rows, None, :], circles[None, :, :]),
+                              axis=1)
+    return arg
 
 
 def _on_bounds(xy: np.ndarray, bounds, tol) -> np.ndarray:

@@ -64,10 +64,29 @@ U_PCS = {
     # a safer Chebyshev upper bound on the smoother's eigenvalue (1.5 x the estimate):
     # the default 1.1 gave DIVERGED_INDEFINITE_PC on cracked states (u_problem.py)
     "gamg-cheb": {**_GAMG, "mg_levels_ksp_chebyshev_esteig": "0,0.1,0,1.5"},
+    # dropping weak edges (threshold 0.05) and no graph squaring: smaller aggregates that
+    # do not reach across the fibers' interfaces (21 against 101 iterations on the intact
+    # 50-fiber RVE, 1 rank)
+    "gamg-t05": {**_GAMG, "pc_gamg_threshold": 0.05, "pc_gamg_square_graph": 0},
     "hypre": {"pc_type": "hypre", "pc_hypre_type": "boomeramg",
               "pc_hypre_boomeramg_coarsen_type": "HMIS",
               "pc_hypre_boomeramg_interp_type": "ext+i", "pc_hypre_boomeramg_P_max": 4,
               "pc_hypre_boomeramg_strong_threshold": 0.5},
+    # BDDC on the subassembled operator (MATIS, each rank's cells): without a change of
+    # basis the subdomains have no primal vertices where the interface meets the outer
+    # boundary, a subdomain off the pinned vertex floats and CG stops with
+    # DIVERGED_INDEFINITE_PC; the change of basis makes the edge averages primal unknowns
+    "bddc": {"pc_type": "bddc", "pc_bddc_use_change_of_basis": True},
+    "bddc-deluxe": {"pc_type": "bddc", "pc_bddc_use_change_of_basis": True,
+                    "pc_bddc_use_deluxe_scaling": True},
+    # ... with MUMPS's null-pivot detection in the local solves: a fiber debonded within a
+    # subdomain floats there, its Neumann (and Dirichlet) matrix is singular, and the
+    # default local LU stops with DIVERGED_PC_FAILED
+    "bddc-mumps": {"pc_type": "bddc", "pc_bddc_use_change_of_basis": True,
+                   "pc_bddc_use_deluxe_scaling": True,
+                   **{f"pc_bddc_{k}_{o}": v for k in ("neumann", "dirichlet") for o, v in
+                      (("pc_type", "lu"), ("pc_factor_mat_solver_type", "mumps"),
+                       ("mat_mumps_icntl_24", 1))}},
     # one-level domain decomposition: a direct solve (MUMPS) per rank's block
     "bjacobi": {"pc_type": "bjacobi", "sub_pc_type": "cholesky",
                 "sub_pc_factor_mat_solver_type": "mumps"},
@@ -110,7 +129,8 @@ def parse_args(argv):
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="scene overrides, as for pfpetsc run")
     p.add_argument("--states", default=",".join(STATES), help=f"among {', '.join(STATES)}")
-    p.add_argument("--u-pcs", default="direct,gamg,gamg-cheb,hypre,bjacobi,asm,asm-gamg",
+    p.add_argument("--u-pcs", default="direct,gamg,gamg-cheb,gamg-t05,hypre,bddc,"
+                                      "bddc-deluxe,bddc-mumps,bjacobi,asm,asm-gamg",
                    help=f"u candidates among {', '.join(U_PCS)} (direct first: the reference)")
     p.add_argument("--d-pcs", default="direct,jacobi,gamg,gamg-cheb,hypre,bjacobi",
                    help=f"d candidates among {', '.join(D_PCS)}")
@@ -279,6 +299,20 @@ def set_state(sim, state: str, fraction: float):
     return fibers, (Gc / ell) * dcell / (2.0 * (1.0 - dcell))
 
 
+def subassembled(P):
+    """The u-Jacobian at P.x as a MATIS: each rank's own cells assembled into its subdomain
+    matrix through the DM's local numbering (constrained dofs dropped by the map)."""
+    dm = P.V.dm
+    kind = dm.getMatType() if hasattr(dm, "getMatType") else "aij"
+    dm.setMatType("is")
+    try:
+        Jis = P.V.matrix()
+    finally:
+        dm.setMatType(kind or "aij")
+    P.jacobian(P.x, Jis)
+    return Jis
+
+
 def solve_with(prefix: str, opts: dict, A, b, near_null=None):
     o = PETSc.Options()
     base = {"ksp_type": "cg", "ksp_rtol": ARGS.rtol, "ksp_atol": 0.0,
@@ -369,6 +403,9 @@ def main():
         P.set_load(1.05 * ARGS.strain)
         J = P.V.matrix()
         P.jacobian(P.x, J)
+        Jis = None
+        if any(n.startswith("bddc") for n in ARGS.u_pcs.split(",")):
+            Jis = subassembled(P)
         bu = P.V.global_vec()
         P.residual(P.x, bu)
         bu.scale(-1.0)
@@ -382,7 +419,8 @@ def main():
             ref = None
             for name in [n for n in names.split(",") if n]:
                 prefix = f"it{field}_{name.replace('-', '_')}_"
-                x, rec = solve_with(prefix, table_[name], A, b, nn)
+                M = Jis if field == "u" and name.startswith("bddc") else A
+                x, rec = solve_with(prefix, table_[name], M, b, nn)
                 if name == "direct" and rec["converged"]:
                     ref = x
                     rec["rel_diff_direct"] = 0.0
@@ -393,7 +431,7 @@ def main():
                 say(f"   {field} {name:10s} reason {rec['reason']:3d} its {rec['iterations']:5d}"
                     f"  set-up {rec['setup_s']:8.3f} s  solve {rec['solve_s']:8.3f} s  "
                     f"diff {rec.get('rel_diff_direct', '-')}  {rec['note']}")
-        for m in (J, Ad, bu, bd):
+        for m in (J, Ad, bu, bd) + ((Jis,) if Jis is not None else ()):
             m.destroy()
     write_rows(ARGS.csv, rows)
 
