@@ -286,6 +286,25 @@ def test_displacement_default_solver_per_size_and_rank_count():
     assert default_options(1000, 1e-9, 1, energy_linesearch=False)["snes_linesearch_type"] == "bt"
 
 
+def test_direct_limit_is_what_fits_in_half_the_memory_never_below_one_million():
+    from pfpetsc.solvers.newton import (DIRECT_KIB_PER_DOF, DIRECT_LIMIT, default_options,
+                                        direct_limit, physical_memory)
+    from pfpetsc.solvers.own_options import check
+    gib = 2 ** 30
+    per_rank = 0.5 * 24 * gib / (DIRECT_KIB_PER_DOF * 1024)
+    assert direct_limit(1, 24 * gib) == int(per_rank)            # 2.1M dofs on 24 GiB
+    assert direct_limit(2, 24 * gib) == max(DIRECT_LIMIT, int(per_rank / 2))
+    assert direct_limit(1, 4 * gib) == DIRECT_LIMIT              # a small node: 1M
+    assert direct_limit(1, 0) == DIRECT_LIMIT                    # memory unknown
+    assert direct_limit(3, 10 ** 6 * gib) == DIRECT_LIMIT        # MUMPS: not measured
+    assert physical_memory() > gib
+    n = 1_500_000
+    assert default_options(n, 1e-9, 1, limit=direct_limit(1, 24 * gib))["pc_type"] == "cholesky"
+    assert default_options(n, 1e-9, 1, limit=direct_limit(1, 4 * gib))["pc_type"] == "gamg"
+    assert check(["-u_direct_limit", "2e6"]) == ["-u_direct_limit '2e6': expected an integer"]
+    assert check(["-u_direct_limit", "2000000"]) == []
+
+
 def test_kept_stress_and_tangent_follow_in_place_changes_of_u_and_d():
     """The bulk operator keeps the last (sigma, C); the arrays it is given are views
     that the caller changes in place, so a change of either must be seen."""

@@ -1,19 +1,47 @@
 """SNES newtonls wrapper for the displacement sub-problem (options prefix `u_`)."""
 from __future__ import annotations
 
+import os
+
 from petsc4py import PETSc
 
 from .linesearch import EnergyLineSearch, ResidualProbe
-from .petsc_opts import (SolverError, get_bool, get_real, reason_name, set_defaults,
-                         user_given)
+from .petsc_opts import (SolverError, get_bool, get_int, get_real, reason_name,
+                         set_defaults, user_given)
 from .reuse import REBUILD_ITS, PreconditionerReuse
 from .switching import SwitchingCholesky
 
-# CG on a reused Cholesky factor below this many global dofs, CG + GAMG with the rigid-body
-# near-null space above: the factor is several times faster per staggered iteration up to
-# there, and its memory (n log n in 2D, ~6 GB at 1M dofs) is what limits it
-# (docs/bench/code_decisions.md).
+# CG on a reused Cholesky factor below a limit of global dofs, CG + GAMG with the rigid-body
+# near-null space above. The factor is far faster: at 1.15M u-dofs (the 1500-fiber RVE, 1
+# rank, 2026-12-17, docs/bench/iterations.md) one CG iteration on it took 0.29 s against
+# 27-53 s for one AMG solve (GAMG, BoomerAMG; set-up + 32-119 iterations). Only its memory
+# (n log n in 2D) limits it. The limit is therefore the size whose factor path fits in
+# DIRECT_MEMORY_SHARE of this node's memory at DIRECT_KIB_PER_DOF per u-dof per rank that
+# holds the whole factor (3.6 KiB measured on rve-500's 383k u-dofs, 2 ranks, 4.4-4.9 KiB
+# per cell at 400k cells; 6 allows for the n log n growth to a few million). It is never
+# below DIRECT_LIMIT (1M, the former fixed limit), and on more than REDUNDANT_MAX_RANKS
+# ranks (MUMPS's distributed factor, not measured here) it is DIRECT_LIMIT. On this machine
+# (23.5 GiB): 1 rank up to about 2.0M u-dofs, 2 ranks 1.03M. `-u_direct_limit N` sets it.
 DIRECT_LIMIT = 1_000_000
+DIRECT_KIB_PER_DOF = 6.0
+DIRECT_MEMORY_SHARE = 0.5
+
+
+def physical_memory() -> int:
+    """Bytes of memory of this node (0 when the OS does not say)."""
+    try:
+        return int(os.sysconf("SC_PHYS_PAGES")) * int(os.sysconf("SC_PAGE_SIZE"))
+    except (AttributeError, ValueError, OSError):
+        return 0
+
+
+def direct_limit(nranks: int, memory_bytes: int | None = None) -> int:
+    """Most global u-dofs solved on a factor by default on `nranks` ranks (see above)."""
+    if nranks > REDUNDANT_MAX_RANKS:
+        return DIRECT_LIMIT
+    mem = physical_memory() if memory_bytes is None else memory_bytes
+    by_memory = int(DIRECT_MEMORY_SHARE * mem / (nranks * DIRECT_KIB_PER_DOF * 1024))
+    return max(DIRECT_LIMIT, by_memory)
 
 # Up to this many ranks every rank holds the whole factor (PCREDUNDANT, CHOLMOD) instead of
 # MUMPS's distributed one: with the factor reused the u-solve is mostly triangular solves,
@@ -36,7 +64,7 @@ def factor_options(nranks: int) -> dict:
 
 
 def default_options(nglobal: int, atol: float, nranks: int = 1,
-                    energy_linesearch: bool = True) -> dict:
+                    energy_linesearch: bool = True, limit: int = DIRECT_LIMIT) -> dict:
     # The energy line search (linesearch.py) chooses the step length and `basic` takes it;
     # without it, backtracking on the residual norm (bt), which stalls in the onset cascade
     # at h_fine <= l/3 (docs/solvers.md, "The onset cascade").
@@ -50,7 +78,7 @@ def default_options(nglobal: int, atol: float, nranks: int = 1,
             # the true residual decides: CG then skips the preconditioner application
             # after its last iteration, one triangular solve in four here
             "ksp_norm_type": "unpreconditioned"}
-    if nglobal <= DIRECT_LIMIT:
+    if nglobal <= limit:
         # CG on a (possibly old) factor: with a fresh one it stops after one iteration.
         # CHOLMOD on one rank: its triangular solves take half the time of MUMPS's, and
         # with a reused factor those are most of the linear algebra; on 2 ranks the same
@@ -148,7 +176,9 @@ class NewtonSolver:
         self.forcing = get_real(prefix, "forcing", FORCING, kind="non-negative real")
         self._loose = 0.0   # the forcing term of the current solve (0: exact)
         self._scaled = False  # absolute tolerances set from a force scale yet
-        set_defaults(prefix, default_options(A.getSize()[0], atol, A.getComm().getSize(), energy))
+        nranks = A.getComm().getSize()
+        limit = get_int(prefix, "direct_limit", direct_limit(nranks))
+        set_defaults(prefix, default_options(A.getSize()[0], atol, nranks, energy, limit))
         self.probe = ResidualProbe(problem.residual, self.f)
         self.linesearch = EnergyLineSearch(self.f, self.probe) if energy else None
         self.pc = PreconditionerReuse(A, prefix, near_null)

@@ -14,7 +14,7 @@ class OptionError(ValueError):
 
 # option name after the solver prefix -> kind
 OWN = {"energy_linesearch": "bool", "pc_rebuild_its": "int", "atol_rel": "positive real",
-       "pc_switch": "bool", "forcing": "non-negative real"}
+       "pc_switch": "bool", "forcing": "non-negative real", "direct_limit": "int"}
 PREFIXES = ("u_", "d_")
 
 _TRUE = {"", "1", "true", "yes", "on"}

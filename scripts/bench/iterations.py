@@ -60,6 +60,11 @@ import time
 _GAMG = {"pc_type": "gamg", "pc_gamg_threshold": 0.0, "mg_levels_ksp_max_it": 2}
 U_PCS = {
     "direct": {"pc_type": "cholesky", "pc_factor_mat_solver_type": "mumps"},
+    # the code's own factors (newton.factor_options): CHOLMOD on 1 rank, the whole CHOLMOD
+    # factor on each rank on 2 (for timings; not in the default list)
+    "cholmod": {"pc_type": "cholesky", "pc_factor_mat_solver_type": "cholmod"},
+    "redundant": {"pc_type": "redundant", "redundant_pc_type": "cholesky",
+                  "redundant_pc_factor_mat_solver_type": "cholmod"},
     "gamg": dict(_GAMG),
     # a safer Chebyshev upper bound on the smoother's eigenvalue (1.5 x the estimate):
     # the default 1.1 gave DIVERGED_INDEFINITE_PC on cracked states (u_problem.py)
@@ -68,6 +73,8 @@ U_PCS = {
     # do not reach across the fibers' interfaces (21 against 101 iterations on the intact
     # 50-fiber RVE, 1 rank)
     "gamg-t05": {**_GAMG, "pc_gamg_threshold": 0.05, "pc_gamg_square_graph": 0},
+    # the same threshold with the graph squared (cheaper set-up, more iterations)
+    "gamg-t05sq": {**_GAMG, "pc_gamg_threshold": 0.05},
     "hypre": {"pc_type": "hypre", "pc_hypre_type": "boomeramg",
               "pc_hypre_boomeramg_coarsen_type": "HMIS",
               "pc_hypre_boomeramg_interp_type": "ext+i", "pc_hypre_boomeramg_P_max": 4,
@@ -112,6 +119,7 @@ D_PCS = {
                 "sub_pc_factor_mat_solver_type": "mumps"},
 }
 STATES = ("intact", "debonded", "cracked")
+REFERENCES = ("direct", "cholmod", "redundant")   # the first of these that runs
 D_CAP = 1.0 - 1e-6
 # debonded fibers: broken within 60 degrees of the load axis on both sides, the debond of
 # transverse tension; the ligaments about the y axis hold the fiber (a fiber broken all
@@ -131,7 +139,8 @@ def parse_args(argv):
     p.add_argument("--states", default=",".join(STATES), help=f"among {', '.join(STATES)}")
     p.add_argument("--u-pcs", default="direct,gamg,gamg-cheb,gamg-t05,hypre,bddc,"
                                       "bddc-deluxe,bddc-mumps,bjacobi,asm,asm-gamg",
-                   help=f"u candidates among {', '.join(U_PCS)} (direct first: the reference)")
+                   help=f"u candidates among {', '.join(U_PCS)}; the first direct one "
+                        f"({', '.join(REFERENCES)}) is the reference of the others")
     p.add_argument("--d-pcs", default="direct,jacobi,gamg,gamg-cheb,hypre,bjacobi",
                    help=f"d candidates among {', '.join(D_PCS)}")
     p.add_argument("--strain", type=float, default=0.005, help="average strain eps_xx (0.005)")
@@ -421,7 +430,7 @@ def main():
                 prefix = f"it{field}_{name.replace('-', '_')}_"
                 M = Jis if field == "u" and name.startswith("bddc") else A
                 x, rec = solve_with(prefix, table_[name], M, b, nn)
-                if name == "direct" and rec["converged"]:
+                if name in REFERENCES and ref is None and rec["converged"]:
                     ref = x
                     rec["rel_diff_direct"] = 0.0
                 elif ref is not None and rec["converged"]:
