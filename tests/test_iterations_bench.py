@@ -4,6 +4,7 @@ solve that stops at its iteration limit is reported as a failure, never as a cou
 input is one message."""
 import csv
 import os
+import shutil
 import subprocess
 import sys
 
@@ -77,9 +78,31 @@ def test_a_solve_at_its_iteration_limit_is_a_failure(tmp_path):
     assert "| gamg | fail (-3) | fails |" in res.stdout
 
 
+@pytest.mark.skipif(shutil.which("mpirun") is None, reason="needs mpirun")
+def test_bddc_on_two_subdomains_reaches_the_direct_solution(tmp_path):
+    """The subassembled (MATIS) Jacobian and BDDC on 2 ranks: converged, and the same
+    solution as the factor, intact and with the crack; the reference runs first even when
+    listed last."""
+    out = str(tmp_path / "np2.csv")
+    res = subprocess.run(["mpirun", "-n", "2", sys.executable, SCRIPT] + SMALL
+                         + ["--states", "intact,cracked", "--u-pcs", "bddc-mumps,direct",
+                            "--d-pcs", "direct", "--csv", out],
+                         cwd=tmp_path, env=env(), capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stdout + res.stderr
+    rows = [r for r in csv.DictReader(open(out, newline="")) if r["field"] == "u"]
+    assert [r["pc"] for r in rows] == ["direct", "bddc-mumps"] * 2
+    for r in rows:
+        assert r["ranks"] == "2" and r["converged"] == "True", r
+        if r["pc"] == "bddc-mumps":
+            assert int(r["iterations"]) > 1 and float(r["rel_diff_direct"]) < 1e-5, r
+
+
 @pytest.mark.parametrize("args,msg", [(["--u-pcs", "direct,nope"], "--u-pcs: unknown nope"),
                                       (["--states", "broken"], "--states: unknown broken"),
-                                      (["--debond", "0"], "--debond 0")])
+                                      (["--debond", "0"], "--debond 0"),
+                                      (["--max-it", "0"], "--max-it 0"),
+                                      (["--rtol", "1"], "--rtol 1.0"),
+                                      (["--table", "missing.csv"], "--table missing.csv: no such file")])
 def test_bad_input_is_one_message(tmp_path, args, msg):
     res = run(args, tmp_path, timeout=120)
     assert res.returncode == 2 and msg in res.stderr and "Traceback" not in res.stderr

@@ -45,5 +45,13 @@ def test_ties_go_to_the_lowest_index_as_argmin():
     assert nearest_circle(pts, c)[2] == 0                # circles 0 and 3 coincide
 
 
+def test_tiny_circles_far_apart_need_no_dense_grid():
+    """Cells of side 2 R = 2e-7 over a domain of 1: a dense per-cell count would need 2.5e13
+    entries; the search keys only the occupied cells."""
+    c = np.array([[0.0, 0.0, 1e-7], [1.0, 1.0, 1e-7], [0.3, 0.9, 1e-7]])
+    pts = np.array([[1e-7, 0.0], [1.0, 1.0 + 1e-7], [0.5, 0.5], [0.3, 0.9 - 1e-7]])
+    assert np.array_equal(nearest_circle(pts, c), dense(pts, c))
+
+
 def test_empty_inputs():
     assert nearest_circle(np.zeros((0, 2)), np.array([[0.0, 0.0, 1.0]])).shape == (0,)

@@ -21,7 +21,7 @@ RANKS = [1, 2, 4, 16, 64, 256, 1024]
 
 
 def test_without_a_network_strong_scaling_is_perfect():
-    m = pm.Machine(alpha=0.0, beta=0.0)
+    m = pm.Machine(alpha=0.0, beta=0.0, growth=0.0, growth_n=0.0)
     for r in pm.strong(4e6, RANKS, m):
         assert r["efficiency"] == pytest.approx(1.0, rel=1e-12)
         assert r["comm"] == 0.0
@@ -63,10 +63,12 @@ def test_cli_prints_both_tables():
     assert res.stdout.count("\n| 64 |") == 2
 
 
-@pytest.mark.parametrize("args,msg", [(["--ranks", "0,4"], "--ranks"),
+@pytest.mark.parametrize("args,msg", [(["--ranks", "0,4"], "--ranks 0,4: comma"),
                                       (["--ranks", "a"], "--ranks a"),
                                       (["--t-nz", "0"], "--t-nz 0.0: must be positive"),
-                                      (["--coarsening", "1"], "--coarsening 1.0")])
+                                      (["--coarsening", "1"], "--coarsening 1.0"),
+                                      (["--t-nz", "nan"], "--t-nz nan"),
+                                      (["--n", "0"], "--n 0.0: must be positive")])
 def test_bad_input_is_one_message(args, msg):
     res = subprocess.run([sys.executable, SCRIPT] + args, env=env(),
                          capture_output=True, text=True, timeout=60)

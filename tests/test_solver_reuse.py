@@ -270,7 +270,7 @@ def test_damage_solve_on_a_reused_factor_matches_jacobi():
 
 
 def test_displacement_default_solver_per_size_and_rank_count():
-    from pfpetsc.solvers.newton import DIRECT_LIMIT, REDUNDANT_MAX_RANKS, default_options
+    from pfpetsc.solvers.newton import REDUNDANT_MAX_RANKS, default_options, direct_limit
     one = default_options(1000, 1e-9, 1)
     assert (one["pc_type"], one["pc_factor_mat_solver_type"]) == ("cholesky", "cholmod")
     two = default_options(1000, 1e-9, REDUNDANT_MAX_RANKS)
@@ -279,7 +279,8 @@ def test_displacement_default_solver_per_size_and_rank_count():
     many = default_options(1000, 1e-9, REDUNDANT_MAX_RANKS + 1)
     assert (many["pc_type"], many["pc_factor_mat_solver_type"]) == ("cholesky", "mumps")
     for n in (1, 2, 8):
-        assert default_options(DIRECT_LIMIT + 1, 1e-9, n)["pc_type"] == "gamg"
+        assert default_options(direct_limit(n) + 1, 1e-9, n)["pc_type"] == "gamg"
+        assert default_options(direct_limit(n), 1e-9, n)["pc_type"] != "gamg"
         assert default_options(1000, 1e-9, n)["ksp_norm_type"] == "unpreconditioned"
     # the energy line search picks the step and `basic` takes it; bt without it
     assert one["snes_linesearch_type"] == "basic"
@@ -291,18 +292,30 @@ def test_direct_limit_is_what_fits_in_half_the_memory_never_below_one_million():
                                         direct_limit, physical_memory)
     from pfpetsc.solvers.own_options import check
     gib = 2 ** 30
-    per_rank = 0.5 * 24 * gib / (DIRECT_KIB_PER_DOF * 1024)
-    assert direct_limit(1, 24 * gib) == int(per_rank)            # 2.1M dofs on 24 GiB
-    assert direct_limit(2, 24 * gib) == max(DIRECT_LIMIT, int(per_rank / 2))
-    assert direct_limit(1, 4 * gib) == DIRECT_LIMIT              # a small node: 1M
-    assert direct_limit(1, 0) == DIRECT_LIMIT                    # memory unknown
-    assert direct_limit(3, 10 ** 6 * gib) == DIRECT_LIMIT        # MUMPS: not measured
+    per_factor = 0.5 * 64 * gib / (DIRECT_KIB_PER_DOF * 1024)     # 5.6M dofs on 64 GiB
+    assert direct_limit(1, 64 * gib) == int(per_factor / 2)       # two factors on 1 rank
+    assert direct_limit(2, 64 * gib) == int(per_factor / 2)       # one on each of 2 ranks
+    assert direct_limit(1, 4 * gib) == DIRECT_LIMIT               # a small node: 1M
+    assert direct_limit(1, 0) == DIRECT_LIMIT                     # memory unknown
+    assert direct_limit(3, 10 ** 6 * gib) == DIRECT_LIMIT         # MUMPS: not measured
     assert physical_memory() > gib
-    n = 1_500_000
-    assert default_options(n, 1e-9, 1, limit=direct_limit(1, 24 * gib))["pc_type"] == "cholesky"
+    n = 2_000_000
+    assert default_options(n, 1e-9, 1, limit=direct_limit(1, 64 * gib))["pc_type"] == "cholesky"
     assert default_options(n, 1e-9, 1, limit=direct_limit(1, 4 * gib))["pc_type"] == "gamg"
-    assert check(["-u_direct_limit", "2e6"]) == ["-u_direct_limit '2e6': expected an integer"]
-    assert check(["-u_direct_limit", "2000000"]) == []
+    assert check(["-u_direct_limit", "2e6"]) == ["-u_direct_limit '2e6': expected an integer >= 0"]
+    assert check(["-u_direct_limit", "-5"]) == ["-u_direct_limit '-5': expected an integer >= 0"]
+    assert check(["-u_direct_limit", "0"]) == []
+
+
+def test_direct_limit_option_picks_the_u_preconditioner():
+    """-u_direct_limit 0: AMG even on a small problem; a large limit: the factor; the d_
+    spelling is no option of the damage solver (reported unused by the run, not read)."""
+    from pfpetsc.solvers.own_options import own_names
+    P, _ = problem_with_options({"u_direct_limit": "0"})
+    assert P.solver.snes.getKSP().getPC().getType() == "gamg"
+    P, _ = problem_with_options({"u_direct_limit": "100000000"})
+    assert P.solver.snes.getKSP().getPC().getType() in ("cholesky", "redundant")
+    assert "u_direct_limit" in own_names() and "d_direct_limit" not in own_names()
 
 
 def test_kept_stress_and_tangent_follow_in_place_changes_of_u_and_d():

@@ -180,13 +180,14 @@ def _circle_distance(p: np.ndarray, c: np.ndarray) -> np.ndarray:
 def nearest_circle(points: np.ndarray, circles: np.ndarray, block: int = 4096) -> np.ndarray:
     """For each point, the index of the circle (cx, cy, R) minimising |distance to the
     centre - R|, the lowest index on ties: what np.argmin over the (points x circles)
-    distance matrix gives, without that matrix (at 4000 fibers it held 49k x 4k doubles
+    distance matrix gives, without that matrix (at 4000 fibers it held 196k x 4k doubles
     three times over and was most of the 20.9 GB peak of the mesh build, issue 17).
 
-    Candidates are the centres in the 3 x 3 cells of a grid of side g > max R around each
-    point. A centre outside them is at least g away, so its circle is at least g - max R
-    from the point: a best candidate below that is the global minimum; the points whose
-    best is not (none on a fiber's interface) are searched over all circles, in blocks."""
+    Candidates are the centres in the 3 x 3 cells of a grid of side g = 2 max R around
+    each point. A centre outside them is at least g away, so its circle is at least
+    g - max R = max R from the point: a best candidate below that (less a margin for the
+    rounding of the cell index) is the global minimum; the points whose best is not (none
+    on a fiber's interface) are searched over all circles, in blocks."""
     points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
     circles = np.asarray(circles, dtype=np.float64).reshape(-1, 3)
     n = len(points)
@@ -194,7 +195,7 @@ def nearest_circle(points: np.ndarray, circles: np.ndarray, block: int = 4096) -
     if n == 0 or len(circles) == 0:
         return arg
     rmax = float(circles[:, 2].max())
-    g = 1.01 * rmax if rmax > 0 else 1.0
+    g = 2.0 * rmax if rmax > 0 else 1.0
     lo = np.minimum(circles[:, :2].min(axis=0), points.min(axis=0))
     cell_c = np.floor((circles[:, :2] - lo) / g).astype(np.int64) + 1
     cell_p = np.floor((points - lo) / g).astype(np.int64) + 1
@@ -202,7 +203,7 @@ def nearest_circle(points: np.ndarray, circles: np.ndarray, block: int = 4096) -
     key = cell_c[:, 0] + width * cell_c[:, 1]
     order = np.argsort(key, kind="stable")
     sorted_key = key[order]
-    per_cell = int(np.bincount(key).max())
+    per_cell = int(np.unique(sorted_key, return_counts=True)[1].max())  # not a dense grid
     best = np.full(n, np.inf)
     for dx in (-1, 0, 1):
         for dy in (-1, 0, 1):
@@ -218,7 +219,7 @@ def nearest_circle(points: np.ndarray, circles: np.ndarray, block: int = 4096) -
                 better = ok & ((d < best) | ((d == best) & (k < arg)))
                 best[better] = d[better]
                 arg[better] = k[better]
-    unsure = np.flatnonzero(best >= g - rmax)
+    unsure = np.flatnonzero(best >= (g - rmax) * (1.0 - 1e-9))
     for s in range(0, len(unsure), block):
         rows = unsure[s:s + block]
         arg[rows] = np.argmin(_circle_distance(points[rows, None, :], circles[None, :, :]),

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import os
 
+from mpi4py import MPI
 from petsc4py import PETSc
 
 from .linesearch import EnergyLineSearch, ResidualProbe
@@ -13,26 +14,41 @@ from .switching import SwitchingCholesky
 
 # CG on a reused Cholesky factor below a limit of global dofs, CG + GAMG with the rigid-body
 # near-null space above. The factor is far faster: at 1.15M u-dofs (the 1500-fiber RVE, 1
-# rank, 2026-12-17, docs/bench/iterations.md) one CG iteration on it took 0.29 s against
-# 27-53 s for one AMG solve (GAMG, BoomerAMG; set-up + 32-119 iterations). Only its memory
-# (n log n in 2D) limits it. The limit is therefore the size whose factor path fits in
-# DIRECT_MEMORY_SHARE of this node's memory at DIRECT_KIB_PER_DOF per u-dof per rank that
-# holds the whole factor (3.6 KiB measured on rve-500's 383k u-dofs, 2 ranks, 4.4-4.9 KiB
-# per cell at 400k cells; 6 allows for the n log n growth to a few million). It is never
-# below DIRECT_LIMIT (1M, the former fixed limit), and on more than REDUNDANT_MAX_RANKS
-# ranks (MUMPS's distributed factor, not measured here) it is DIRECT_LIMIT. On this machine
-# (23.5 GiB): 1 rank up to about 2.0M u-dofs, 2 ranks 1.03M. `-u_direct_limit N` sets it.
+# rank, alone on this machine, 2026-12-17, docs/bench/iterations.md) one CG iteration on it
+# took 0.29 s against 27-53 s for one AMG solve when intact (set-up + 32-119 iterations of
+# GAMG, GAMG with threshold 0.05, BoomerAMG). Only its memory (n log n in 2D) limits it.
+# The limit is therefore the size whose factor path fits in DIRECT_MEMORY_SHARE of the
+# memory this job may use (the node's, or its cgroup limit under SLURM; the smallest over
+# the ranks) at DIRECT_KIB_PER_DOF per u-dof for each factor held whole: one per rank on 2
+# ranks (PCREDUNDANT), two on 1 rank (the switching CHOLMOD/MUMPS factor keeps both).
+# Measured: 3.4 KiB per u-dof per rank for all of rve-500 (383k u-dofs, 2 ranks, 2.63 GiB
+# in all), 4.4-4.9 KiB per cell at 400k cells on 1 rank; 6 allows for the n log n growth.
+# It is never below DIRECT_LIMIT (1M, the former fixed limit), and on more than
+# REDUNDANT_MAX_RANKS ranks (MUMPS's distributed factor, not measured here) it is
+# DIRECT_LIMIT. On this machine (23.5 GiB) both 1 and 2 ranks get 1.03M. `-u_direct_limit
+# N` sets it (0: always AMG).
 DIRECT_LIMIT = 1_000_000
 DIRECT_KIB_PER_DOF = 6.0
 DIRECT_MEMORY_SHARE = 0.5
+_CGROUP_LIMITS = ("/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory/memory.limit_in_bytes")
 
 
 def physical_memory() -> int:
-    """Bytes of memory of this node (0 when the OS does not say)."""
+    """Bytes of memory this process may use: the node's, or less under a cgroup limit
+    (SLURM, containers); 0 when the OS does not say."""
     try:
-        return int(os.sysconf("SC_PHYS_PAGES")) * int(os.sysconf("SC_PAGE_SIZE"))
+        mem = int(os.sysconf("SC_PHYS_PAGES")) * int(os.sysconf("SC_PAGE_SIZE"))
     except (AttributeError, ValueError, OSError):
-        return 0
+        mem = 0
+    for path in _CGROUP_LIMITS:
+        try:
+            with open(path) as fh:
+                raw = fh.read().strip()
+        except OSError:
+            continue
+        if raw.isdigit() and int(raw) > 0:
+            mem = min(mem, int(raw)) if mem else int(raw)
+    return mem
 
 
 def direct_limit(nranks: int, memory_bytes: int | None = None) -> int:
@@ -40,7 +56,8 @@ def direct_limit(nranks: int, memory_bytes: int | None = None) -> int:
     if nranks > REDUNDANT_MAX_RANKS:
         return DIRECT_LIMIT
     mem = physical_memory() if memory_bytes is None else memory_bytes
-    by_memory = int(DIRECT_MEMORY_SHARE * mem / (nranks * DIRECT_KIB_PER_DOF * 1024))
+    factors = 2 if nranks == 1 else nranks
+    by_memory = int(DIRECT_MEMORY_SHARE * mem / (factors * DIRECT_KIB_PER_DOF * 1024))
     return max(DIRECT_LIMIT, by_memory)
 
 # Up to this many ranks every rank holds the whole factor (PCREDUNDANT, CHOLMOD) instead of
@@ -64,7 +81,10 @@ def factor_options(nranks: int) -> dict:
 
 
 def default_options(nglobal: int, atol: float, nranks: int = 1,
-                    energy_linesearch: bool = True, limit: int = DIRECT_LIMIT) -> dict:
+                    energy_linesearch: bool = True, limit: int | None = None) -> dict:
+    """The u-solver's PETSc defaults; `limit`: the direct limit (None: direct_limit)."""
+    if limit is None:
+        limit = direct_limit(nranks)
     # The energy line search (linesearch.py) chooses the step length and `basic` takes it;
     # without it, backtracking on the residual norm (bt), which stalls in the onset cascade
     # at h_fine <= l/3 (docs/solvers.md, "The onset cascade").
@@ -177,7 +197,9 @@ class NewtonSolver:
         self._loose = 0.0   # the forcing term of the current solve (0: exact)
         self._scaled = False  # absolute tolerances set from a force scale yet
         nranks = A.getComm().getSize()
-        limit = get_int(prefix, "direct_limit", direct_limit(nranks))
+        # the smallest memory over the ranks: every rank must pick the same solver
+        mem = A.getComm().tompi4py().allreduce(physical_memory(), op=MPI.MIN)
+        limit = get_int(prefix, "direct_limit", direct_limit(nranks, mem), kind="non-negative int")
         set_defaults(prefix, default_options(A.getSize()[0], atol, nranks, energy, limit))
         self.probe = ResidualProbe(problem.residual, self.f)
         self.linesearch = EnergyLineSearch(self.f, self.probe) if energy else None

@@ -14,8 +14,17 @@ class OptionError(ValueError):
 
 # option name after the solver prefix -> kind
 OWN = {"energy_linesearch": "bool", "pc_rebuild_its": "int", "atol_rel": "positive real",
-       "pc_switch": "bool", "forcing": "non-negative real", "direct_limit": "int"}
+       "pc_switch": "bool", "forcing": "non-negative real"}
 PREFIXES = ("u_", "d_")
+# options of one solver only (an option of the other prefix is reported as unused)
+OWN_U = {"direct_limit": "non-negative int"}
+
+
+def own_names() -> dict:
+    """Every own option with its prefix -> its kind."""
+    out = {p + k: kind for p in PREFIXES for k, kind in OWN.items()}
+    out.update({"u_" + k: kind for k, kind in OWN_U.items()})
+    return out
 
 _TRUE = {"", "1", "true", "yes", "on"}
 _FALSE = {"0", "false", "no", "off"}
@@ -40,16 +49,20 @@ def parse(kind: str, raw: str | None):
         if not (low_ok and x < float("inf")):
             raise ValueError(f"expected {what}")
         return x
+    what = "an integer >= 0" if kind == "non-negative int" else "an integer"
     try:
-        return int(val)
+        n = int(val)
     except ValueError:
-        raise ValueError("expected an integer") from None
+        raise ValueError(f"expected {what}") from None
+    if kind == "non-negative int" and n < 0:
+        raise ValueError(f"expected {what}")
+    return n
 
 
 def check(args: list) -> list:
     """Problems with pfpetsc's own options among PETSc-style `args` (e.g. the command
     line's and the scene's [solver.petsc] ones), one line each."""
-    own = {p + k: kind for p in PREFIXES for k, kind in OWN.items()}
+    own = own_names()
     problems = []
     for i, tok in enumerate(args):
         name = str(tok)[1:] if str(tok).startswith("-") else None

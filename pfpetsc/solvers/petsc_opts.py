@@ -34,9 +34,9 @@ def get_bool(prefix: str, name: str, default: bool) -> bool:
     return _own(prefix, name, "bool", default)
 
 
-def get_int(prefix: str, name: str, default: int) -> int:
-    """-<prefix><name> as an integer."""
-    return _own(prefix, name, "int", default)
+def get_int(prefix: str, name: str, default: int, kind: str = "int") -> int:
+    """-<prefix><name> as an integer (`kind` "non-negative int": >= 0)."""
+    return _own(prefix, name, kind, default)
 
 
 def get_real(prefix: str, name: str, default: float, kind: str = "positive real") -> float:
@@ -184,7 +184,7 @@ def unused_options() -> list:
         (used if flag.value else unused).append(name)
     # options PETSc reads only at the end (-log_view) or that pfpetsc itself set
     ignore = ("log_view", "options_left", "malloc_debug", "help")
-    known = used + [p + k for p in own_options.PREFIXES for k in own_options.OWN]
+    known = used + list(own_options.own_names())
     return [(n, (difflib.get_close_matches(n, known, n=1) or [None])[0]) for n in unused
             if n not in ignore and not (n in _written and PETSc.Options().getString(n) ==
                                         _written[n])]

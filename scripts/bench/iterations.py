@@ -56,7 +56,7 @@ import sys
 import time
 
 # u candidates (options under itu_<name>_). The direct factor is the code's default below
-# newton.DIRECT_LIMIT and the reference; gamg is its default above (newton.default_options).
+# newton.direct_limit and the reference; gamg is its default above (newton.default_options).
 _GAMG = {"pc_type": "gamg", "pc_gamg_threshold": 0.0, "mg_levels_ksp_max_it": 2}
 U_PCS = {
     "direct": {"pc_type": "cholesky", "pc_factor_mat_solver_type": "mumps"},
@@ -120,6 +120,9 @@ D_PCS = {
 }
 STATES = ("intact", "debonded", "cracked")
 REFERENCES = ("direct", "cholmod", "redundant")   # the first of these that runs
+# a converged solve further than this (relative 2-norm) from the reference is reported as a
+# failure: CG's 1e-10 residual reduction gave at most 1.5e-6 on the systems measured
+AGREE = 1e-5
 D_CAP = 1.0 - 1e-6
 # debonded fibers: broken within 60 degrees of the load axis on both sides, the debond of
 # transverse tension; the ligaments about the y axis hold the fiber (a fiber broken all
@@ -164,6 +167,19 @@ def parse_args(argv):
             p.error(f"{name}: unknown {', '.join(wrong)}; allowed: {', '.join(known)}")
     if not 0.0 < args.debond <= 1.0:
         p.error(f"--debond {args.debond}: a fraction in (0, 1]")
+    if args.max_it < 1:
+        p.error(f"--max-it {args.max_it}: a positive integer")
+    if not 0.0 < args.rtol < 1.0:
+        p.error(f"--rtol {args.rtol}: a number in (0, 1)")
+    if not 0.0 < args.strain < 1.0:
+        p.error(f"--strain {args.strain}: a number in (0, 1)")
+    for path in args.table or []:
+        if not os.path.isfile(path):
+            p.error(f"--table {path}: no such file")
+    # the reference solves first, so every other candidate is compared with it
+    pcs = [n for n in args.u_pcs.split(",") if n]
+    args.u_pcs = ",".join([n for n in pcs if n in REFERENCES] + [n for n in pcs
+                                                                 if n not in REFERENCES])
     return args
 
 
@@ -180,7 +196,9 @@ def read_rows(paths):
 
 def cell_text(r) -> str:
     if r["converged"] != "True":
-        return f"fail ({r['reason']})"
+        if "differs from the reference" in (r.get("note") or ""):
+            return "fail (wrong)"
+        return f"fail ({r['reason'] or 'state'})"
     return r["iterations"]
 
 
@@ -244,6 +262,7 @@ from petsc4py import PETSc  # noqa: E402
 from pfpetsc.problem.simulation import Simulation  # noqa: E402
 from pfpetsc.scene import load_scene  # noqa: E402
 from pfpetsc.scene.params import Params  # noqa: E402
+from pfpetsc.solvers.petsc_opts import SolverError  # noqa: E402
 
 COMM = PETSc.COMM_WORLD
 MCOMM = COMM.tompi4py()
@@ -275,7 +294,7 @@ def set_state(sim, state: str, fraction: float):
     P.closed[:] = False
     dmg.x.zeroEntries()
     dmg.dloc.getArray()[:] = 0.0
-    if state == "intact":
+    if state == "intact" or not len(lm.fibers):
         return [], None
     fibers = debond_fibers(lm, fraction)
     centre = np.array([f[:2] for f in lm.fibers])[lm.coh_fiber]       # (nc, 2)
@@ -312,12 +331,11 @@ def subassembled(P):
     """The u-Jacobian at P.x as a MATIS: each rank's own cells assembled into its subdomain
     matrix through the DM's local numbering (constrained dofs dropped by the map)."""
     dm = P.V.dm
-    kind = dm.getMatType() if hasattr(dm, "getMatType") else "aij"
-    dm.setMatType("is")
+    dm.setMatType("is")        # the field DMs never read -dm_mat_type: they make AIJ
     try:
         Jis = P.V.matrix()
     finally:
-        dm.setMatType(kind or "aij")
+        dm.setMatType("aij")
     P.jacobian(P.x, Jis)
     return Jis
 
@@ -348,6 +366,8 @@ def solve_with(prefix: str, opts: dict, A, b, near_null=None):
     except PETSc.Error as e:
         t1 = time.perf_counter()
         note = f"PETSc error {e.ierr} in set-up or solve"
+    if MCOMM.allreduce(1 if note else 0) and not note:   # an error on another rank
+        note = "PETSc error on another rank"
     MCOMM.Barrier()
     t2 = time.perf_counter()
     reason, its = ksp.getConvergedReason(), ksp.getIterationNumber()
@@ -393,12 +413,21 @@ def main():
     say(f"{ARGS.scene} {' '.join(ARGS.set)}: {base['dofs_u']} + {base['dofs_d']} dofs, "
         f"{NRANKS} rank(s), set-up {time.perf_counter() - t0:.1f} s")
     near_null = P._rigid_modes()
-    rows = []
     for state in [s for s in ARGS.states.split(",") if s]:
+        rows = []
         fibers, history = set_state(sim, state, ARGS.debond)
         P.set_load(ARGS.strain)
         P.x.zeroEntries()
-        P.solve()                      # the code's own solver: contact set, macro strains
+        try:
+            P.solve()                  # the code's own solver: contact set, macro strains
+        except SolverError as e:       # no systems to measure: one failed row per field
+            say(f"-- {state}: the u-solve of the state failed: {e}")
+            for field in ("u", "d"):
+                rows.append({**base, "state": state, "field": field, "pc": "(state)",
+                             "debonded_fibers": len(fibers), "reason": "", "iterations": "",
+                             "converged": False, "note": f"state not reached: {e}"})
+            write_rows(ARGS.csv, rows)
+            continue
         # d-system: the state's history (or the converged u's driving energy)
         psi = dmg.driving() if history is None else np.maximum(dmg.driving(), history)
         Ad = dmg.D.matrix()
@@ -434,7 +463,12 @@ def main():
                     ref = x
                     rec["rel_diff_direct"] = 0.0
                 elif ref is not None and rec["converged"]:
-                    rec["rel_diff_direct"] = f"{rel_diff(x, ref):.1e}"
+                    diff = rel_diff(x, ref)
+                    rec["rel_diff_direct"] = f"{diff:.1e}"
+                    if diff > AGREE:   # converged to something else: not a count
+                        rec["converged"] = False
+                        rec["note"] = (rec["note"] + " " if rec["note"] else "") + \
+                            f"differs from the reference by {diff:.1e}"
                 rows.append({**base, "state": state, "field": field, "pc": name,
                              "debonded_fibers": nf, **rec})
                 say(f"   {field} {name:10s} reason {rec['reason']:3d} its {rec['iterations']:5d}"
@@ -442,7 +476,7 @@ def main():
                     f"diff {rec.get('rel_diff_direct', '-')}  {rec['note']}")
         for m in (J, Ad, bu, bd) + ((Jis,) if Jis is not None else ()):
             m.destroy()
-    write_rows(ARGS.csv, rows)
+        write_rows(ARGS.csv, rows)     # per state: a later failure keeps these
 
 
 if __name__ == "__main__":

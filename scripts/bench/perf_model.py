@@ -21,14 +21,15 @@ Per staggered iteration: ``newton`` Newton steps, each one assembly (``t_assembl
 dof, perfectly parallel), one AMG set-up (``setup`` fine MatMults worth of compute; halo
 traffic neglected) and ``its(p)`` CG iterations, ``its(p) = its1 * (1 + growth * log2 p)``
 (the measured growth of the iteration count with ranks; 0 = independent of p), times
-``1 + growth_n log2(n / n1)`` (its growth with size, per doubling of the dofs).
+``1 + growth_n max(log2(n / n1), 0)`` (its growth with size, per doubling of the dofs; no
+fewer iterations below n1).
 
 Assumptions (stated with every table): a network of latency ``alpha`` and inverse bandwidth
 ``beta`` (defaults 2 us and 0.1 ns/byte: an InfiniBand EDR/HDR cluster), one rank per core,
 no overlap of communication with computation, memory bandwidth per core as measured here
 (the cluster's node may give less per core when all cores stream), subdomains that are
-squares, the damage solve neglected (CG + Jacobi or AMG on 1/2 of the dofs of a scalar field:
-under 10 % of the u-solve in every measurement here).
+squares, the damage solve neglected (CG + Jacobi on about a quarter as many dofs: under 2 %
+of one AMG u-solve at 1.15M u-dofs).
 
 Prints two markdown tables: strong scaling (``--n`` dofs in all) and weak scaling (``--n-per-rank``
 dofs per rank), time per staggered iteration, parallel efficiency and the communication
@@ -44,22 +45,24 @@ from dataclasses import dataclass, fields
 
 @dataclass
 class Machine:
+    """The defaults are GAMG's inputs measured on this machine (docs/bench/performance_model.md,
+    2026-12-17: the 1500-fiber RVE, 1.15M u-dofs, intact, alone on the machine)."""
     t_nz: float = 2.6e-9            # s per nonzero of a MatMult (986k-dof u-operator, 1 core)
     nnz_per_dof: float = 14.0       # 9.16M nonzeros / 655 988 rows
-    vcycle: float = 4.0             # one V-cycle in fine MatMults
-    setup: float = 40.0             # one AMG set-up in fine MatMults
-    t_assembly: float = 1.0e-7      # s per u-dof of one Jacobian + residual assembly
+    vcycle: float = 6.2             # one V-cycle in fine MatMults (0.303 s per CG iteration)
+    setup: float = 93.0             # one AMG set-up in fine MatMults (3.9 s)
+    t_assembly: float = 5.0e-7      # s per u-dof of one Newton step's assembly
     alpha: float = 2.0e-6           # s, network latency
     beta: float = 1.0e-10           # s per byte (10 GB/s)
     neighbours: int = 6             # messages per halo exchange
     halos_per_level: int = 6
     coarsening: float = 8.0         # dofs ratio between AMG levels
     coarse_dofs: int = 2000
-    its1: float = 25.0              # CG iterations per Newton step on 1 rank
-    growth: float = 0.0             # its = its1 (1 + growth log2 p) (1 + growth_n log2(n / n1))
-    growth_n: float = 0.0
-    n1: float = 4e4                 # the u-dofs at which its1 was measured
-    newton: float = 3.0             # Newton steps per staggered iteration
+    its1: float = 119.0             # CG iterations per Newton step on 1 rank at n1 dofs
+    growth: float = 0.05            # its = its1 (1 + growth log2 p) (1 + growth_n log2(n / n1))
+    growth_n: float = 0.03
+    n1: float = 1.15e6              # the u-dofs at which its1 was measured
+    newton: float = 7.7             # Newton steps per staggered iteration (rve-tension)
 
 
 def levels(n: float, m: Machine) -> list:
@@ -148,21 +151,24 @@ def parse_args(argv):
         p.add_argument("--" + f.name.replace("_", "-"), type=type(f.default), default=f.default,
                        help=f"(default {f.default})")
     args = p.parse_args(argv)
+    raw = args.ranks
     try:
-        args.ranks = [int(r) for r in args.ranks.split(",") if r]
+        args.ranks = [int(r) for r in raw.split(",") if r]
     except ValueError:
-        p.error(f"--ranks {args.ranks}: comma-separated positive integers")
+        p.error(f"--ranks {raw}: comma-separated positive integers")
     if not args.ranks or min(args.ranks) < 1:
-        p.error(f"--ranks {args.ranks}: comma-separated positive integers")
+        p.error(f"--ranks {raw}: comma-separated positive integers")
     for f in fields(Machine):
         v = getattr(args, f.name)
-        if v < 0 or (v == 0 and f.name not in ("growth", "growth_n", "setup", "t_assembly",
-                                                "alpha", "beta")):
+        if not math.isfinite(v) or v < 0 or (v == 0 and f.name not in (
+                "growth", "growth_n", "setup", "t_assembly", "alpha", "beta")):
             p.error(f"--{f.name.replace('_', '-')} {v}: must be positive")
     if args.coarsening <= 1:
         p.error(f"--coarsening {args.coarsening}: must be > 1")
-    if args.n <= 0 or args.n_per_rank <= 0:
-        p.error("--n and --n-per-rank must be positive")
+    for name in ("n", "n_per_rank"):
+        v = getattr(args, name)
+        if not (math.isfinite(v) and v > 0):
+            p.error(f"--{name.replace('_', '-')} {v}: must be positive")
     return args
 
 

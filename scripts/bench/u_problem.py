@@ -253,7 +253,7 @@ def write_csv(path, rows):
 
 
 def default_solver(n: int) -> str:
-    o = newton.default_options(n, 0.0)
+    o = newton.default_options(n, 0.0, NRANKS)
     return " ".join(f"{k}={o[k]}" for k in ("ksp_type", "pc_type", "pc_factor_mat_solver_type",
                                              "pc_gamg_threshold") if k in o)
 
@@ -267,7 +267,7 @@ def header_info():
                   "solvers/newton.py") if os.path.exists(os.path.join(root, f)))
     say(f"# pfpetsc u-problem benchmark: {NRANKS} rank(s), PETSc "
         f"{'.'.join(map(str, PETSc.Sys.getVersion()))}, numpy {np.__version__}, "
-        f"DIRECT_LIMIT {newton.DIRECT_LIMIT}, load average {os.getloadavg()[0]:.2f}, "
+        f"direct limit {newton.direct_limit(NRANKS)} dofs, load average {os.getloadavg()[0]:.2f}, "
         f"{time.strftime('%Y-%m-%d %H:%M')}")
     say(f"# pfpetsc sources (mtime): {stamps}")
 
