@@ -61,7 +61,7 @@ def test_table_has_a_column_per_rank_count_and_the_ratio(small_run):
     text = open(md).read()
     assert "| dofs (u + d) | state | preconditioner | 1 rank | max / 1 rank |" in text
     n = int(rows[0]["dofs_u"]) + int(rows[0]["dofs_d"])
-    assert f"| {n} | cracked | direct | 1 | 1.00 |" in text
+    assert f"| {n} | cracked | direct | 1 | – |" in text     # one rank count: no ratio
     assert text.count("\n| ") == 2 * (1 + 2 * 3)   # header + one row per (state, pc)
 
 

@@ -230,11 +230,11 @@ def table(rows) -> str:
             cells = [cell_text(by_rank[n]) if n in by_rank else "" for n in ranks]
             its = {n: int(by_rank[n]["iterations"]) for n in by_rank
                    if by_rank[n]["converged"] == "True"}
-            ratio = ""
-            if 1 in its and len(its) == len(by_rank) and its[1] > 0:
-                ratio = f"{max(its.values()) / its[1]:.2f}"
-            elif len(its) < len(by_rank):
+            ratio = "–"     # one rank count, or exact on one rank (0 iterations: BDDC)
+            if len(its) < len(by_rank):
                 ratio = "fails"
+            elif 1 in its and len(its) > 1 and its[1] > 0:
+                ratio = f"{max(its.values()) / its[1]:.2f}"
             out.append(f"| {k[0]} | {k[1]} | {k[2]} | " + " | ".join(cells) + f" | {ratio} |")
     return "\n".join(out) + "\n"
 
