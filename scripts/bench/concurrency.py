@@ -97,7 +97,14 @@ def main(argv=None) -> int:
         print(f"concurrency: --reps {a.reps}: allowed an integer >= 1", file=sys.stderr)
         return 2
     if a.worker:
-        print(json.dumps(worker(a.matrix, a.reps)), flush=True)
+        out = worker(a.matrix, a.reps)
+        # rank 0 prints every rank's line: two ranks writing to the same pipe at once merged
+        # their lines now and then (a JSONDecodeError in CI, 2026-12-17)
+        from mpi4py import MPI
+        everyone = MPI.COMM_WORLD.gather(out, root=0)
+        if MPI.COMM_WORLD.Get_rank() == 0:
+            for r in everyone:
+                print(json.dumps(r), flush=True)
         return 0
     alone = launch(a.matrix, a.reps, 1)[0]
     pair = launch(a.matrix, a.reps, 2)
