@@ -327,6 +327,17 @@ def test_near_null_space_is_rigid_away_from_the_seam():
     pinned = dp.V.constrained.any(axis=1)
     off[lm.tri[np.any(pinned[lm.tri], axis=1)].ravel()] = True
     off[lm.coh[np.any(pinned[lm.coh], axis=1)].ravel()] = True
+    # a vertex next to a seam cell of another rank is off too: sum the marks over ranks
+    m = dp.V.vertex_mask
+    marks = dp.V.local_vec()
+    marks.zeroEntries()
+    marks.getArray()[dp.V.vdof[m][off[m]].ravel()] = 1.0
+    g = dp.V.global_vec()
+    dp.V.to_global(marks, g)
+    summed = dp.V.local_vec()
+    summed.zeroEntries()
+    dp.V.to_local(g, summed)
+    off[m] |= summed.getArray()[dp.V.vdof[m]].max(axis=1) > 0
     comm = lm.comm
 
     def force_off_seam(g):
