@@ -431,8 +431,8 @@ def main():
         # d-system: the state's history (or the converged u's driving energy)
         psi = dmg.driving() if history is None else np.maximum(dmg.driving(), history)
         Ad = dmg.D.matrix()
-        dmg.op.add_hessian(Ad, psi)
-        Ad.assemble()
+        dmg._psi = psi
+        dmg.hessian(dmg.x, Ad)         # the code's own assembly of the AT2 operator
         dmg._work.setArray(dmg.op.rhs_history(psi))
         bd = dmg.D.global_vec()
         bd.zeroEntries()

@@ -111,24 +111,26 @@ def staggered_iteration(n: float, p: int, m: Machine) -> dict:
     return {"total": total, "comm_share": m.newton * comm / total, "its": its}
 
 
-def strong(n: float, ranks, m: Machine) -> list:
-    t1 = staggered_iteration(n, 1, m)["total"]
+def scaling(dofs, ranks, m: Machine) -> list:
+    """Rows per rank count p for `dofs(p)` u-dofs on p ranks: speed-up is the work rate
+    over 1 rank's, (t1 * dofs(p) / dofs(1)) / t_p, and efficiency the speed-up over p."""
+    t1 = staggered_iteration(dofs(1), 1, m)["total"]
     rows = []
     for p in ranks:
+        n = dofs(p)
         r = staggered_iteration(n, p, m)
-        rows.append({"p": p, "n": n, "t": r["total"], "speedup": t1 / r["total"],
-                     "efficiency": t1 / r["total"] / p, "comm": r["comm_share"], "its": r["its"]})
+        speedup = t1 * n / dofs(1) / r["total"]
+        rows.append({"p": p, "n": n, "t": r["total"], "speedup": speedup,
+                     "efficiency": speedup / p, "comm": r["comm_share"], "its": r["its"]})
     return rows
+
+
+def strong(n: float, ranks, m: Machine) -> list:
+    return scaling(lambda p: n, ranks, m)
 
 
 def weak(n_per_rank: float, ranks, m: Machine) -> list:
-    t1 = staggered_iteration(n_per_rank, 1, m)["total"]
-    rows = []
-    for p in ranks:
-        r = staggered_iteration(n_per_rank * p, p, m)
-        rows.append({"p": p, "n": n_per_rank * p, "t": r["total"], "speedup": p * t1 / r["total"],
-                     "efficiency": t1 / r["total"], "comm": r["comm_share"], "its": r["its"]})
-    return rows
+    return scaling(lambda p: n_per_rank * p, ranks, m)
 
 
 def markdown(rows, title: str) -> str:
