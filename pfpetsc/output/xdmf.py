@@ -1,11 +1,14 @@
-"""Mesh and fields for ParaView: heavy data in HDF5 (h5py, rank 0), light data in XDMF 3.
+"""Mesh and fields for ParaView: heavy data in HDF5, light data in XDMF 3.
 
 Everything is written in the natural numbering of the split serial mesh (rank 0's
 `LocalMesh.serial`): the points include the positive-side copies of the interface
 vertices, so fields that jump across the interface (displacement, damage) show their
-jump. Per-rank arrays are gathered to rank 0 (`gather.py`); only rank 0 touches files.
-All public functions and methods are collective over `lm.comm`, and an I/O error on
-rank 0 raises the same `OutputError` on every rank.
+jump. The mesh is rank 0's and written once, by rank 0 through h5py. The fields of every
+step are written in parallel through PETSc's HDF5 viewer, each rank its own block of
+rows of the natural numbering (natural.py): no rank gathers a field. Rank 0 writes the
+small things (step groups and their attributes, the XDMF). All public functions and
+methods are collective over `lm.comm`, and an I/O error raises the same `OutputError` on
+every rank.
 
 Files for a prefix P (e.g. ``run/fields``):
 
@@ -30,6 +33,7 @@ file is a single grid / single collection that both ParaView and meshio (`meshio
 `meshio.xdmf.TimeSeriesReader`, which accept one grid per domain) read. Open both files
 in ParaView to see bulk and interface together.
 
+Field values are stored as float64 (PETSc vectors are real; booleans become 0 and 1).
 Field shapes: (n,) or (n, 1) -> Scalar; (n, 2) -> Vector, padded with a zero z-component
 so ParaView shows arrows and glyphs; (n, 3) -> Vector; (n, 6) -> Tensor6; (n, 9) ->
 Tensor; any other width -> Matrix. (A 2D stress in Voigt form, 3 columns, therefore shows
@@ -49,8 +53,10 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 
-from .gather import (gather_cell_field, gather_cohesive_field, gather_vertex_field,
-                     serial_counts)
+from petsc4py import PETSc
+
+from .gather import serial_counts
+from .natural import NaturalLayout
 
 __all__ = ["OutputError", "write_mesh", "FieldWriter"]
 
@@ -74,22 +80,11 @@ def _number_type(dtype) -> tuple[str, str]:
     raise TypeError(f"cannot write arrays of dtype {dt} to XDMF")
 
 
-def _prepare(values: np.ndarray) -> tuple[np.ndarray, str]:
-    """Array as stored (bools as int8, scalars 1-D, 2-vectors padded to 3) and its
-    XDMF AttributeType."""
-    a = np.asarray(values)
-    if a.dtype == bool:
-        a = a.astype(np.int8)
-    if a.ndim == 2 and a.shape[1] == 1:
-        a = a[:, 0]
-    if a.ndim == 1:
-        return np.ascontiguousarray(a), "Scalar"
-    k = a.shape[1]
-    if k == 2:
-        a = np.concatenate([a, np.zeros((a.shape[0], 1), dtype=a.dtype)], axis=1)
-        k = 3
-    kind = {3: "Vector", 6: "Tensor6", 9: "Tensor"}.get(k, "Matrix")
-    return np.ascontiguousarray(a), kind
+def _attribute_kind(shape) -> str:
+    """XDMF AttributeType of a stored dataset's shape (2-vectors are stored padded to 3)."""
+    if len(shape) == 1 or shape[1] == 1:
+        return "Scalar"
+    return {3: "Vector", 6: "Tensor6", 9: "Tensor"}.get(int(shape[1]), "Matrix")
 
 
 def _data_item(parent, h5name: str, path: str, shape, dtype) -> ET.Element:
@@ -205,20 +200,6 @@ def _serial_mesh(lm):
     return sm
 
 
-def _unfold(lm, name: str, values: np.ndarray, macro) -> np.ndarray:
-    """Rank 0: a gathered vertex field of a periodic cell on every point of the full mesh;
-    the displacement of a point a lattice vector a away from its vertex is u + H a (H the
-    macro displacement gradient [[exx, 0], [gxy, eyy]])."""
-    per = getattr(lm, "periodicity", None)
-    if per is None:
-        return values
-    out = values[per.master]
-    if name == "displacement" and macro is not None:
-        exx, eyy, gxy = map(float, macro)
-        out = out + per.shift @ np.array([[exx, 0.0], [gxy, eyy]]).T
-    return out
-
-
 # ------------------------------------------------------------------------------ the mesh
 def write_mesh(lm, path_prefix) -> dict:
     """Collective: write ``<prefix>.h5``, ``<prefix>.xdmf`` (bulk triangles with cell
@@ -282,6 +263,7 @@ class FieldWriter:
         self._steps: list[dict] = []      # rank 0: what each step holds, to rebuild the XML
         self._count = 0                   # steps written (every rank)
         self._closed = False
+        self._layout = NaturalLayout(lm, full=True)
 
         def work():
             import h5py
@@ -320,7 +302,7 @@ class FieldWriter:
                 fields = {}
                 for kind in ("vertex", "cell", "interface"):
                     sub = grp.get(kind, {})
-                    fields[kind] = [(name, _prepare(np.asarray(sub[name]))[1], sub[name].shape,
+                    fields[kind] = [(name, _attribute_kind(sub[name].shape), sub[name].shape,
                                      sub[name].dtype.str) for name in sorted(sub)]
                 self._steps.append({"time": float(grp.attrs["time"]), "fields": fields})
         self._write_xdmf()
@@ -368,23 +350,13 @@ class FieldWriter:
         groups = {"vertex": dict(vertex_fields or {}), "cell": dict(cell_fields or {}),
                   "interface": dict(interface_fields or {})}
         self._check_names(groups)
-        gathers = {"vertex": gather_vertex_field, "cell": gather_cell_field,
-                   "interface": gather_cohesive_field}
-        data = {kind: {} for kind in groups}
-        for kind in ("vertex", "cell", "interface"):
-            for name in sorted(groups[kind]):
-                g = gathers[kind](self.lm, np.asarray(groups[kind][name]))
-                if g is not None:
-                    if kind == "vertex":
-                        g = _unfold(self.lm, name, g, macro)
-                    data[kind][name] = _prepare(g)
+        local = self._check_rows(groups)
         step = self._count
+        shapes = {kind: {name: self._dataset_shape(kind, a.shape[1])
+                         for name, a in fields.items()} for kind, fields in local.items()}
 
-        def work():
+        def open_step():
             import h5py
-            for fields in data.values():          # fail before touching the files
-                for arr, _ in fields.values():
-                    _number_type(arr.dtype)
             with h5py.File(self.h5_path, "a") as h5:
                 steps = h5.require_group("steps")
                 if str(step) in steps:            # left over from a write that failed
@@ -393,24 +365,94 @@ class FieldWriter:
                 grp.attrs["time"] = float(time)
                 for k, v in (attrs or {}).items():
                     grp.attrs[k] = v
-                for kind, fields in data.items():
-                    sub = grp.create_group(kind)
-                    for name, (arr, _) in fields.items():
-                        sub.create_dataset(name, data=arr)
+                for kind in local:
+                    grp.create_group(kind)
+
+        _run_on_root(self.comm, open_step)
+        self._write_parallel(step, local, macro)
+
+        def close_step():
             self._steps.append({
                 "time": float(time),
-                "fields": {kind: [(name, kind_, arr.shape, arr.dtype.str)
-                                  for name, (arr, kind_) in fields.items()]
-                           for kind, fields in data.items()}})
+                "fields": {kind: [(name, _attribute_kind(shape), shape,
+                                   np.dtype(np.float64).str)
+                                  for name, shape in sorted(fields.items())]
+                           for kind, fields in shapes.items()}})
             try:
                 self._write_xdmf()
             except Exception:
                 self._steps.pop()
                 raise
 
-        _run_on_root(self.comm, work)
+        _run_on_root(self.comm, close_step)
         self._count += 1
         return step
+
+    def _dataset_shape(self, kind: str, k: int) -> tuple:
+        n = self._layout.n_rows(kind)
+        return (n,) if k == 1 else (n, k)
+
+    def _check_rows(self, groups: dict) -> dict:
+        """Collective: every field as a float (n_local, k) array, 2-vectors padded to 3;
+        the same OutputError on every rank if a rank's rows or the ranks' columns disagree."""
+        lm = self.lm
+        n_rows = {"vertex": len(lm.vertex_source), "cell": len(lm.tri_source),
+                  "interface": len(lm.coh_source)}
+        out, err, cols = {kind: {} for kind in groups}, "", {}
+        for kind, fields in groups.items():
+            for name in sorted(fields):
+                a = np.asarray(fields[name])
+                if a.ndim not in (1, 2) or a.shape[0] != n_rows[kind]:
+                    err = err or (f"{kind} field {name!r}: expected {n_rows[kind]} rows "
+                                  f"(shape ({n_rows[kind]},) or ({n_rows[kind]}, k)), got "
+                                  f"shape {a.shape}")
+                    continue
+                if a.dtype.kind not in "biuf":
+                    err = err or (f"{kind} field {name!r}: cannot write values of dtype "
+                                  f"{a.dtype} (numbers or booleans only)")
+                    continue
+                a = a.astype(np.float64)
+                if a.ndim == 1:
+                    a = a[:, None]
+                if a.shape[1] == 2:
+                    a = np.concatenate([a, np.zeros((len(a), 1))], axis=1)
+                out[kind][name] = a
+                # a rank without rows has no say in the width (np.zeros(0) is 1-D)
+                cols[(kind, name)] = a.shape[1] if len(a) else None
+        everyone = self.comm.allgather((err, cols))
+        errs = [f"rank {r}: {e}" for r, (e, _) in enumerate(everyone) if e]
+        if not errs:
+            for key in cols:
+                widths = {c[key] for _, c in everyone if c.get(key) is not None}
+                if len(widths) > 1:
+                    errs = [f"{key[0]} field {key[1]!r}: ranks disagree on its columns "
+                            f"{sorted(widths)}"]
+                    break
+        if errs:
+            raise OutputError("; ".join(errs))
+        return out
+
+    def _write_parallel(self, step: int, local: dict, macro) -> None:
+        """Collective: the fields of one step through PETSc's HDF5 viewer, each rank its
+        own rows of the natural numbering."""
+        try:
+            viewer = PETSc.ViewerHDF5().create(self.h5_path, mode=PETSc.Viewer.Mode.APPEND,
+                                               comm=self.lm.dm.getComm())
+            try:
+                for kind in ("vertex", "cell", "interface"):
+                    for name in sorted(local.get(kind, {})):
+                        vec = self._layout.to_natural(
+                            kind, local[kind][name], macro=macro,
+                            unfold_as_displacement=(name == "displacement"))
+                        vec.setName(name)
+                        viewer.pushGroup(f"/steps/{step}/{kind}")
+                        vec.view(viewer)
+                        viewer.popGroup()
+            finally:
+                viewer.destroy()
+        except PETSc.Error as e:
+            raise OutputError(f"{self.h5_path}: writing step {step} failed "
+                              f"(PETSc error {e.ierr})") from None
 
     def tag(self, index: int, attrs: dict) -> None:
         """Collective: add or replace attributes of step `index` (rank 0's values)."""
@@ -425,6 +467,7 @@ class FieldWriter:
     def close(self) -> None:
         """Collective. The files are complete after every write; this only ends the series."""
         self._closed = True
+        self._layout.destroy()
         self.comm.Barrier()
 
     def __enter__(self):

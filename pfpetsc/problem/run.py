@@ -19,6 +19,7 @@ from petsc4py import PETSc
 from ..mesh.build import mesh_summary
 from ..output.checkpoint import CheckpointError, read_checkpoint, write_checkpoint
 from ..output.gather import serial_counts
+from ..output.natural import NaturalLayout
 from ..solvers import profiling
 from ..solvers.profiling import phase, stage
 from ..solvers.event_control import EventControl
@@ -72,6 +73,7 @@ class Run:
         dofs.setdefault("damage", 0)
         self.mesh_summary = mesh_summary(sim.lm, dofs)
         self.counts = serial_counts(sim.lm)
+        self.layout = NaturalLayout(sim.lm)      # the checkpoint's parallel I/O
         self.detector = EventDetector(len(sim.lm.fibers), self.state.results,
                                       LOAD_COLUMNS[lp.path])
         self._ls_seen = {"shortened": 0, "extra_residuals": 0, "unresolved": 0}
@@ -79,21 +81,16 @@ class Run:
     def _resume(self) -> str:
         """Collective: the state of the checkpoint in out_dir; an error text if there is
         none that fits."""
-        snap, text, err = None, None, ""
-        if self.rank == 0:
-            try:
-                fields = ("u", "broken", "closed") + \
-                    (("d", "history") if self.sim.dmg is not None else ())
-                snap, text = read_checkpoint(os.path.join(self.out_dir, CHECKPOINT_DIR),
-                                             self.counts, arrays=fields)
-                RunState.from_json(text)
-            except (CheckpointError, StateError, OSError, KeyError) as e:
-                err = str(e)
-        err = self.comm.tompi4py().bcast(err, root=0)
-        if err:
-            return err
-        self.state = RunState.from_json(self.comm.tompi4py().bcast(text, root=0))
-        self.sim.load_snapshot(snap)
+        fields = ("u", "broken", "closed") + \
+            (("d", "history") if self.sim.dmg is not None else ())
+        try:
+            rows, extra, scalars, text = read_checkpoint(
+                os.path.join(self.out_dir, CHECKPOINT_DIR), self.layout, self.counts,
+                arrays=fields)
+            self.state = RunState.from_json(text)
+        except (CheckpointError, StateError) as e:
+            return str(e)
+        self.sim.load_state_rows(rows, extra, scalars)
         self.sim.ledger.reset(self.state.energy.work, self.state.energy.nonvariational)
         self.controller.restore_state(self.state.controller)
         self.path.restore_state(self.state.path)
@@ -239,18 +236,13 @@ class Run:
         text = st.to_json()
         st.wall_before = wall_before
         with phase("checkpoint"):
-            snap = self.sim.snapshot()
+            rows, extra, scalars = self.sim.state_rows()
             self.sim.fresh_preconditioners()
-            err = ""
-            if self.rank == 0:
-                try:
-                    write_checkpoint(os.path.join(self.out_dir, CHECKPOINT_DIR), snap, text,
-                                     self.counts)
-                except OSError as e:
-                    err = str(e)
-            err = self.comm.tompi4py().bcast(err, root=0)
-            if err:
-                raise RuntimeError(f"checkpoint: {err}")
+            try:
+                write_checkpoint(os.path.join(self.out_dir, CHECKPOINT_DIR), self.layout,
+                                 rows, extra, scalars, text, self.counts)
+            except CheckpointError as e:
+                raise RuntimeError(str(e)) from None
 
     def wall_time(self) -> float:
         return self.state.wall_before + time.perf_counter() - self._t0

@@ -4,11 +4,11 @@ damage sub-problems, the staggered solver, and the state of the fields.
 The state of the fields is one list, `STATE`: the displacement u, the damage d and its
 history field, the broken and closed flags of every interface point, the load, the
 energy dissipated by broken points and the free macro strains of a periodic cell.
-`save`/`restore` keep it in memory on each rank (a retried step), `snapshot` /
-`load_snapshot` gather it to rank 0 in the mesh's natural numbering (a checkpoint: a
-restart may use another number of ranks); the checkpoint also holds the load and damage
-of the state before the last accepted step (`last_step`, the predictor of a
-dissipation-controlled step).
+`save`/`restore` keep it in memory on each rank (a retried step), `state_rows` /
+`load_state_rows` give and take each rank's rows of it for a checkpoint, which holds it in
+the mesh's natural numbering (a restart may use another number of ranks); the checkpoint
+also holds the load and damage of the state before the last accepted step (`last_step`,
+the predictor of a dissipation-controlled step).
 """
 from __future__ import annotations
 
@@ -86,66 +86,62 @@ class Simulation:
             self.dmg.set_global(s["d"])
             self.dmg.history = s["history"].copy()
 
-    def snapshot(self) -> dict | None:
-        """Collective: the (accepted) state gathered to rank 0 in the natural numbering
-        (None elsewhere)."""
-        from ..output.gather import (gather_cell_field, gather_cohesive_field,
-                                     gather_vertex_field)
+    def state_rows(self) -> tuple[dict, dict, dict]:
+        """Collective: the (accepted) state for a checkpoint, as (rows, extra, scalars):
+        this rank's rows of every field (all local vertices, cells, cohesive cells; the
+        kinds of output/checkpoint.KIND), the small arrays every rank holds alike, and the
+        scalars (rank 0's values count)."""
         d, lm = self.disp, self.lm
-        out = {"u": gather_vertex_field(lm, d.V.vertex_values(d.u)),
-               "broken": gather_cohesive_field(lm, d.broken.astype(np.int8)),
-               "closed": gather_cohesive_field(lm, d.closed.astype(np.int8))}
+        rows = {"u": d.V.vertex_values(d.u), "broken": d.broken.astype(np.int8),
+                "closed": d.closed.astype(np.int8)}
         if self.dmg is not None:
             hist = np.zeros(len(lm.tri))
             hist[self.dmg.cells] = self.dmg.history
-            out["d"] = gather_vertex_field(lm, self.dmg.D.vertex_values(d.d))
-            out["history"] = gather_cell_field(lm, hist)
+            rows["d"] = self.dmg.D.vertex_values(d.d)
+            rows["history"] = hist
             prev = self.dmg.D.local_vec()
             self.dmg.D.dm.globalToLocal(self._d_prev, prev,
                                         addv=PETSc.InsertMode.INSERT_VALUES)
-            out["d_prev"] = gather_vertex_field(lm, self.dmg.D.vertex_values(prev.getArray()))
+            rows["d_prev"] = self.dmg.D.vertex_values(prev.getArray())
         mc = self.comm.tompi4py()
         scalars = {"load": d.load, "dissipated": mc.allreduce(d.dissipated),
                    "load_prev": self._load_prev}
-        out["free_strain"] = d.free_strain.copy()
-        return None if mc.Get_rank() else {"arrays": out, "scalars": scalars}
+        return rows, {"free_strain": d.free_strain.copy()}, scalars
 
-    def load_snapshot(self, snap: dict | None) -> None:
-        """Collective: set the state from a `snapshot` (given on rank 0)."""
+    def load_state_rows(self, rows: dict, extra: dict, scalars: dict) -> None:
+        """Collective: set the state from a checkpoint's rows (this rank's, as `state_rows`
+        gives them), its small arrays and its scalars (the same on every rank)."""
         mc = self.comm.tompi4py()
-        snap = mc.bcast(snap, root=0)
-        a, sc = snap["arrays"], snap["scalars"]
-        d, lm = self.disp, self.lm
-        vs = lm.vertex_source
+        d = self.disp
         # checkpoints from before periodic cells have no free strains (they had none)
-        d.free_strain[:] = np.asarray(a.get("free_strain", np.zeros(3)), dtype=float)
-        d.set_load(float(sc["load"]))
+        d.free_strain[:] = np.asarray(extra.get("free_strain", np.zeros(3)), dtype=float)
+        d.set_load(float(scalars["load"]))
         m = d.V.vertex_mask
-        d.u[d.V.vdof[m]] = np.asarray(a["u"])[vs[m]]
+        d.u[d.V.vdof[m]] = np.asarray(rows["u"])[m]
         d.V.to_global(d.uloc, d.x, add=False)
         d._to_local(d.x)
-        d.broken[:] = np.asarray(a["broken"])[lm.coh_source].astype(bool)
-        d.closed[:] = np.asarray(a["closed"])[lm.coh_source].astype(bool)
-        d.dissipated = float(sc["dissipated"]) if mc.Get_rank() == 0 else 0.0
+        d.broken[:] = np.asarray(rows["broken"]) != 0
+        d.closed[:] = np.asarray(rows["closed"]) != 0
+        d.dissipated = float(scalars["dissipated"]) if mc.Get_rank() == 0 else 0.0
         if self.dmg is not None:
             dmg = self.dmg
-            self._damage_from_natural(a["d"], dmg.dloc, dmg.x)
+            self._damage_from_rows(rows["d"], dmg.dloc, dmg.x)
             dmg._local(dmg.x)
-            dmg.history = np.asarray(a["history"])[lm.tri_source][dmg.cells].copy()
+            dmg.history = np.asarray(rows["history"])[:, 0][dmg.cells].copy()
             dmg.commit()
             # checkpoints from before the predictor: no previous state (no prediction)
-            self._damage_from_natural(a.get("d_prev", a["d"]), dmg.D.local_vec(),
-                                      self._d_prev)
+            self._damage_from_rows(rows.get("d_prev", rows["d"]), dmg.D.local_vec(),
+                                   self._d_prev)
         self._load_acc = d.load
-        self._load_prev = float(sc.get("load_prev", d.load))
+        self._load_prev = float(scalars.get("load_prev", d.load))
 
-    def _damage_from_natural(self, values, loc: PETSc.Vec, g: PETSc.Vec) -> None:
-        """A damage field of a snapshot (natural vertex order) into the global vector g,
+    def _damage_from_rows(self, values, loc: PETSc.Vec, g: PETSc.Vec) -> None:
+        """A damage field per local vertex (a checkpoint's rows) into the global vector g,
         through the local vector loc."""
         D = self.dmg.D
         dv = np.asarray(values).reshape(len(values), -1)[:, 0]
         md = D.vertex_mask
-        loc.getArray()[D.vdof[md, 0]] = dv[self.lm.vertex_source[md]]
+        loc.getArray()[D.vdof[md, 0]] = dv[md]
         D.to_global(loc, g, add=False)
 
     def fresh_preconditioners(self) -> None:
