@@ -12,6 +12,7 @@ import functools
 
 import numpy as np
 import pytest
+from mpi4py import MPI
 from petsc4py import PETSc
 
 h5py = pytest.importorskip("h5py")
@@ -41,12 +42,18 @@ def mesh(kind):
 
 
 def fields(lm):
-    """Order-independent functions of the mesh (exact in any numbering), per kind."""
+    """Functions of the mesh that are the same in any numbering, per kind, and tell rows
+    apart: the two copies of a split interface vertex differ (the positive side's carries
+    +100), and each cohesive cell has its own value (its edge's midpoint)."""
     x, y = lm.coords[:, 0], lm.coords[:, 1]
+    plus = np.zeros(len(x))
+    plus[lm.coh[:, 2:].ravel()] = 100.0
     c = lm.coords[lm.tri].mean(axis=1)
-    return {"vertex": np.stack([x + 3 * y, x * y - 1.0], axis=1),
+    m = lm.cell_coords(lm.coh[:, :2]).mean(axis=1)
+    return {"vertex": np.stack([x + 3 * y + plus, x * y - 1.0], axis=1),
             "cell": c[:, 0] - 2 * c[:, 1] + 10.0 * lm.tri_material,
-            "interface": np.stack([lm.coh_fiber + 0.5, -2.0 * lm.coh_fiber], axis=1)}
+            "interface": np.stack([m[:, 0] + lm.coh_fiber, m[:, 1] - 2.0 * lm.coh_fiber],
+                                  axis=1)}
 
 
 def to_zero(vec):
@@ -65,8 +72,8 @@ def verdict(fn):
     if RANK == 0:
         try:
             fn()
-        except AssertionError as e:
-            res = (False, f"AssertionError: {e}")
+        except Exception as e:  # noqa: BLE001 - every rank must learn of it
+            res = (False, f"{type(e).__name__}: {e}")
     ok, msg = MC.bcast(res, root=0)
     assert ok, msg
 
@@ -87,7 +94,8 @@ def test_natural_vectors_hold_what_the_gather_gives(kind_of_mesh):
         verdict(lambda: np.testing.assert_array_equal(got, np.asarray(ref).reshape(got.shape)))
         # and back to every local row (ghost vertices too)
         back = lay.from_natural(kind, nat)
-        assert np.array_equal(back, np.asarray(vals).reshape(back.shape))
+        assert MC.allreduce(bool(np.array_equal(back, np.asarray(vals).reshape(back.shape))),
+                            op=MPI.LAND)
     lay.destroy()
 
 
@@ -153,6 +161,28 @@ def test_a_checkpoint_reads_back_the_rows_it_was_written_from(kind_of_mesh, tmp_
     with pytest.raises(CheckpointError, match="written for a mesh of"):
         read_checkpoint(folder, lay, (counts[0] + 1,) + tuple(counts[1:]))
     lay.destroy()
+
+
+@pytest.mark.mpi
+def test_a_checkpoint_written_on_all_ranks_reads_on_one(tmp_path):
+    """Written on the ranks of the run, read on rank 0 alone from the same scene's mesh
+    built serially: the rows are the same functions of that mesh."""
+    lm = mesh("quarter")
+    folder = MC.bcast(str(tmp_path), root=0)
+    rows, extra, scalars = _rows(lm)
+    write_checkpoint(folder, NaturalLayout(lm), rows, extra, scalars, "{}",
+                     serial_counts(lm))
+
+    def read_alone():
+        p = params(geometry__symmetry="quarter", mesh__h_fine=0.003, mesh__h_coarse=0.02)
+        one = build_mesh(p.geometry, p.mesh, PETSc.COMM_SELF)
+        got, _, _, _ = read_checkpoint(folder, NaturalLayout(one), serial_counts(one),
+                                       arrays=tuple(rows))
+        want, _, _ = _rows(one)
+        for k, v in want.items():
+            np.testing.assert_array_equal(got[k], np.asarray(v, float).reshape(got[k].shape))
+
+    verdict(read_alone)
 
 
 @pytest.mark.mpi

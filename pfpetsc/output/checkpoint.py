@@ -12,10 +12,13 @@ The field arrays are written and read in parallel through PETSc's HDF5 viewer, e
 its own block of rows (natural.py): no rank holds a whole field. The small metadata are
 rank 0's, through h5py. A checkpoint is written to a temporary file and renamed, so a
 crash during the write leaves the previous one intact. Checkpoints written by earlier
-pfpetsc through h5py alone (int8 flags, (N, 1) damage) read the same.
+pfpetsc through h5py alone (int8 flags, (N, 1) damage) read the same; those written now
+hold every field as float64 (the flags 0 and 1, the damage (N,)), chunked.
 
 Both functions are collective over the layout's communicator and raise the same
-CheckpointError on every rank.
+CheckpointError on every rank for what rank 0 checks (the file, its metadata) and for
+what PETSc reports on every rank. An HDF5 failure on one rank only is not recovered: the
+CLI aborts the MPI job (cli/main.py).
 """
 from __future__ import annotations
 
@@ -119,14 +122,14 @@ def read_checkpoint(folder, layout, mesh_counts, arrays=("u", "broken", "closed"
 
 # ---------------------------------------------------------------------------------------
 def _on_root(comm, fn, what=None):
-    """fn() on rank 0, its result broadcast; an OSError there becomes the same
-    CheckpointError on every rank (`what` names it), or is returned as text."""
+    """fn() on rank 0, its result broadcast; an error there becomes the same
+    CheckpointError on every rank (`what` names it)."""
     res, err = None, ""
     if comm.Get_rank() == 0:
         try:
             res = fn()
-        except OSError as e:
-            err = str(e)
+        except Exception as e:  # noqa: BLE001 - reported on every rank, with its type
+            err = str(e) if isinstance(e, OSError) else f"{type(e).__name__}: {e}"
     res, err = comm.bcast((res, err), root=0)
     if err:
         raise CheckpointError(f"{what}: {err}" if what else err)

@@ -13,7 +13,8 @@ that layout: a second scatter copies each full point's vertex, and the displacem
 unfolded by the macro gradient, u + H a, with the lattice vector a of each point.
 
 The scatters are built once per (kind, k) and reused; the vectors they fill are reused
-too (a write copies nothing to rank 0). All methods are collective over `lm.comm`.
+too (a write copies nothing to rank 0). All methods but `n_rows` are collective over
+`lm.comm`.
 """
 from __future__ import annotations
 
@@ -51,6 +52,7 @@ class NaturalLayout:
         self._fwd: dict = {}     # (kind, k) -> (rows vec, natural vec, scatter)
         self._unf: dict = {}     # k -> (full vec, scatter)
         self._back: dict = {}    # (kind, k) -> (local seq vec, scatter)
+        self._checked: set = set()   # kinds whose numbering was checked
 
     # ---------------------------------------------------------------------------------
     def n_rows(self, kind: str) -> int:
@@ -78,7 +80,7 @@ class NaturalLayout:
         k = int(self.comm.tompi4py().allreduce(a.shape[1], op=MPI.MAX))
         key = (kind, k)
         if key not in self._fwd:
-            self._fwd[key] = self._forward(src, self.sizes[kind], k)
+            self._fwd[key] = self._forward(kind, src, self.sizes[kind], k)
         rows, nat, sc = self._fwd[key]
         rows.getArray()[:] = a.reshape(-1)
         sc.scatter(rows, nat, addv=PETSc.InsertMode.INSERT_VALUES,
@@ -107,6 +109,7 @@ class NaturalLayout:
             loc = PETSc.Vec().createSeq(len(src) * k, bsize=k, comm=PETSc.COMM_SELF)
             ix = PETSc.IS().createBlock(k, src, comm=PETSc.COMM_SELF)
             self._back[key] = (loc, PETSc.Scatter().create(nat, ix, loc, None))
+            ix.destroy()
         loc, sc = self._back[key]
         sc.scatter(nat, loc, addv=PETSc.InsertMode.INSERT_VALUES,
                    mode=PETSc.ScatterMode.FORWARD)
@@ -125,14 +128,38 @@ class NaturalLayout:
         self._fwd, self._unf, self._back = {}, {}, {}
 
     # ---------------------------------------------------------------------------------
-    def _forward(self, src, n_total: int, k: int):
+    def _forward(self, kind: str, src, n_total: int, k: int):
+        """The scatter of (kind, k); once per kind, a check that the ranks' source numbers
+        are a permutation of the natural numbering (else every rank raises)."""
+        mc = self.comm.tompi4py()
+        bad = int(np.count_nonzero((src < 0) | (src >= n_total)))
+        if mc.allreduce(bad):
+            raise ValueError(f"natural numbering: {mc.allreduce(bad)} source number(s) "
+                             f"outside [0, {n_total}): the distributed mesh's numbering is "
+                             "corrupt")
         rows = PETSc.Vec().createMPI((len(src) * k, PETSc.DECIDE), bsize=k, comm=self.comm)
         nat = PETSc.Vec().createMPI((PETSc.DECIDE, n_total * k), bsize=k, comm=self.comm)
         start = rows.getOwnershipRange()[0] // k
         ix = PETSc.IS().createBlock(k, np.arange(start, start + len(src), dtype=PETSc.IntType),
                                     comm=self.comm)
         iy = PETSc.IS().createBlock(k, src, comm=self.comm)
-        return rows, nat, PETSc.Scatter().create(rows, ix, nat, iy)
+        sc = PETSc.Scatter().create(rows, ix, nat, iy)
+        ix.destroy()
+        iy.destroy()
+        if kind not in self._checked:
+            self._checked.add(kind)
+            # every natural row must receive exactly one value
+            rows.set(1.0)
+            nat.set(0.0)
+            sc.scatter(rows, nat, addv=PETSc.InsertMode.ADD_VALUES,
+                       mode=PETSc.ScatterMode.FORWARD)
+            a = nat.getArray()
+            dup, miss = mc.allreduce(int(np.sum(a > 1.5))), mc.allreduce(int(np.sum(a < 0.5)))
+            if dup or miss:
+                raise ValueError(f"natural numbering: the ranks' source numbers are not a "
+                                 f"permutation of the {n_total} rows ({dup} given more than "
+                                 f"once, {miss} missing)")
+        return rows, nat, sc
 
     def _distribute_unfolding(self, mc) -> None:
         """Each rank's block of the full mesh's points: the vertex each copies, its lattice
@@ -162,4 +189,7 @@ class NaturalLayout:
         ix = PETSc.IS().createBlock(k, self._master, comm=self.comm)
         iy = PETSc.IS().createBlock(k, np.arange(start, start + len(self._master),
                                                  dtype=PETSc.IntType), comm=self.comm)
-        return out, PETSc.Scatter().create(nat, ix, out, iy)
+        sc = PETSc.Scatter().create(nat, ix, out, iy)
+        ix.destroy()
+        iy.destroy()
+        return out, sc

@@ -8,7 +8,7 @@ step are written in parallel through PETSc's HDF5 viewer, each rank its own bloc
 rows of the natural numbering (natural.py): no rank gathers a field. Rank 0 writes the
 small things (step groups and their attributes, the XDMF). All public functions and
 methods are collective over `lm.comm`, and an I/O error raises the same `OutputError` on
-every rank.
+every rank (an HDF5 failure on one rank only is not recovered: the CLI aborts the job).
 
 Files for a prefix P (e.g. ``run/fields``):
 
@@ -323,6 +323,8 @@ class FieldWriter:
                 steps = h5.get("steps", {})
                 for k in sorted(steps.keys(), key=int):
                     a = steps[k].attrs
+                    if "time" not in a:           # a write that did not end
+                        break
                     st = int(a.get("step", -1))
                     if st > last_step:
                         break
@@ -350,10 +352,10 @@ class FieldWriter:
         groups = {"vertex": dict(vertex_fields or {}), "cell": dict(cell_fields or {}),
                   "interface": dict(interface_fields or {})}
         self._check_names(groups)
-        local = self._check_rows(groups)
+        local, widths = self._check_rows(groups)
         step = self._count
-        shapes = {kind: {name: self._dataset_shape(kind, a.shape[1])
-                         for name, a in fields.items()} for kind, fields in local.items()}
+        shapes = {kind: {name: self._dataset_shape(kind, widths[(kind, name)])
+                         for name in fields} for kind, fields in local.items()}
 
         def open_step():
             import h5py
@@ -362,9 +364,6 @@ class FieldWriter:
                 if str(step) in steps:            # left over from a write that failed
                     del steps[str(step)]
                 grp = steps.create_group(str(step))
-                grp.attrs["time"] = float(time)
-                for k, v in (attrs or {}).items():
-                    grp.attrs[k] = v
                 for kind in local:
                     grp.create_group(kind)
 
@@ -372,6 +371,14 @@ class FieldWriter:
         self._write_parallel(step, local, macro)
 
         def close_step():
+            import h5py
+            # the attributes last: a step without them is one whose write did not end
+            # (`written_through` stops there)
+            with h5py.File(self.h5_path, "a") as h5:
+                grp = h5["steps"][str(step)]
+                grp.attrs["time"] = float(time)
+                for k, v in (attrs or {}).items():
+                    grp.attrs[k] = v
             self._steps.append({
                 "time": float(time),
                 "fields": {kind: [(name, _attribute_kind(shape), shape,
@@ -393,8 +400,9 @@ class FieldWriter:
         return (n,) if k == 1 else (n, k)
 
     def _check_rows(self, groups: dict) -> dict:
-        """Collective: every field as a float (n_local, k) array, 2-vectors padded to 3;
-        the same OutputError on every rank if a rank's rows or the ranks' columns disagree."""
+        """Collective: (every field as a float (n_local, k) array, 2-vectors padded to 3;
+        {(kind, name): k} agreed by the ranks); the same OutputError on every rank if a
+        rank's rows or the ranks' columns disagree."""
         lm = self.lm
         n_rows = {"vertex": len(lm.vertex_source), "cell": len(lm.tri_source),
                   "interface": len(lm.coh_source)}
@@ -430,7 +438,10 @@ class FieldWriter:
                     break
         if errs:
             raise OutputError("; ".join(errs))
-        return out
+        # the width every rank writes with (1 if no rank has a row)
+        widths = {key: max([c[key] for _, c in everyone if c.get(key) is not None],
+                           default=1) for key in cols}
+        return out, widths
 
     def _write_parallel(self, step: int, local: dict, macro) -> None:
         """Collective: the fields of one step through PETSc's HDF5 viewer, each rank its
