@@ -146,6 +146,43 @@ def test_patch_uniaxial_mixed_control_is_exact():
     assert dp.macro_passes == 1      # linear: one condensed Newton correction
 
 
+def _mixed_on_gamg(lm, p, tangent_rtol):
+    db = PETSc.Options()
+    db["u_tangent_rtol"] = tangent_rtol
+    db["u_direct_limit"] = "0"
+    try:
+        dp = problem(lm, p, Loading((1e-3, 0.0, 0.0), (True, False, False)))
+    finally:
+        db.delValue("u_tangent_rtol")
+        db.delValue("u_direct_limit")
+    ksp = dp.solver.snes.getKSP()
+    own = ksp.getTolerances()[0]
+    dp.set_load(1.0)
+    dp.solve()
+    assert ksp.getPC().getType() == "gamg"
+    assert ksp.getTolerances()[0] == own          # restored after every tangent solve
+    return dp
+
+
+@pytest.mark.parametrize("rtol", ["1e-4", "1e-2"])
+def test_a_looser_condensed_tangent_reaches_the_same_macro_strain(rtol):
+    """-u_tangent_rtol: the condensed tangent's CG stops early; the macro loop still ends
+    at MACRO_RTOL, at the macro strain of the exact tangent, with more passes at most.
+    Fibers stiffer than the matrix (the fluctuation is not zero) and GAMG (CG takes many
+    iterations; a fresh factor converges in one)."""
+    lm = local_mesh(no_interface(small_mesh()))
+    p = params(BONDED)
+    ref = _mixed_on_gamg(lm, p, "0")
+    dp = _mixed_on_gamg(lm, p, rtol)
+    assert dp.solver.tangent_rtol == float(rtol) and ref.solver.tangent_rtol == 0.0
+    s = dp.homogenized_stress()
+    assert abs(s[1]) <= MACRO_RTOL * abs(s[0]) and abs(s[2]) <= MACRO_RTOL * abs(s[0])
+    assert np.allclose(dp.macro_strain(), ref.macro_strain(), rtol=0, atol=1e-11)
+    assert dp.macro_passes >= ref.macro_passes
+    if rtol == "1e-2":               # a poor tangent: the loop needed more corrections
+        assert dp.macro_passes > ref.macro_passes
+
+
 def test_patch_stiff_interface_deviation_is_the_interface_compliance():
     """With cohesive cells the uniform strain is exact only for a rigid interface: the
     springs need a jump t / K to carry the traction. The deviation from the uniform strain

@@ -140,6 +140,12 @@ ROUNDOFF = 64 * 2.0 ** -52
 # within 2e-8; with 1.0 AT1's stress after the crack differed by 1.6 %.
 FORCING = 0.5
 KSP_RTOL_FRACTION = 0.1
+# CG tolerance of the condensed-tangent solves of a periodic cell's free macro strains
+# (tangent_solve; 0: the u-solve's own, 1e-10). The macro loop checks its own residual, so
+# a looser tangent costs more passes at most (1e-4 did; 0.5 did not converge in 20).
+# 1e-6 kept every pass count and cut the linear iterations by 26 % (GAMG) and 23 %
+# (factor) on rve-tension (docs/solvers.md).
+TANGENT_RTOL = 1e-6
 
 
 def forcing_term(forcing: float, change: float) -> float:
@@ -194,6 +200,9 @@ class NewtonSolver:
         self._scale_ksp = None if user_given(prefix, "ksp_atol") else scale
         self.atol_rel = get_real(prefix, "atol_rel", ATOL_REL)
         self.forcing = get_real(prefix, "forcing", FORCING, kind="non-negative real")
+        # -u_tangent_rtol: the CG tolerance of tangent_solve (0: the solve's own)
+        self.tangent_rtol = get_real(prefix, "tangent_rtol", TANGENT_RTOL,
+                                     kind="non-negative real") if prefix == "u_" else 0.0
         self._loose = 0.0   # the forcing term of the current solve (0: exact)
         self._scaled = False  # absolute tolerances set from a force scale yet
         nranks = A.getComm().getSize()
@@ -286,7 +295,13 @@ class NewtonSolver:
         self.problem.jacobian(x, self.A)
         ksp = self.snes.getKSP()
         y.zeroEntries()
-        ksp.solve(b, y)
+        rtol = ksp.getTolerances()[0]
+        if self.tangent_rtol > 0:
+            ksp.setTolerances(rtol=self.tangent_rtol)
+        try:
+            ksp.solve(b, y)
+        finally:
+            ksp.setTolerances(rtol=rtol)
         reason = ksp.getConvergedReason()
         self.stats["linear"] += ksp.getIterationNumber()
         if reason <= 0:

@@ -17,7 +17,7 @@ OWN = {"energy_linesearch": "bool", "pc_rebuild_its": "int", "atol_rel": "positi
        "pc_switch": "bool", "forcing": "non-negative real"}
 PREFIXES = ("u_", "d_")
 # options of one solver only (an option of the other prefix is reported as unused)
-OWN_U = {"direct_limit": "non-negative int"}
+OWN_U = {"direct_limit": "non-negative int", "tangent_rtol": "non-negative real"}
 
 
 def own_names() -> dict:
