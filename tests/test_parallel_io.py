@@ -132,6 +132,17 @@ def _rows(lm):
         {"free_strain": np.array([1e-3, 2e-3, -3e-4])}, {"load": 0.5, "dissipated": 1.25}
 
 
+def _written(kind_of_mesh, tmp_path):
+    """A checkpoint of `_rows` written on all ranks: (mesh, layout, counts, folder, rows)."""
+    lm = mesh(kind_of_mesh)
+    lay = NaturalLayout(lm)
+    counts = serial_counts(lm)
+    folder = MC.bcast(str(tmp_path), root=0)
+    rows, extra, scalars = _rows(lm)
+    write_checkpoint(folder, lay, rows, extra, scalars, "{}", counts)
+    return lm, lay, counts, folder, rows
+
+
 @pytest.mark.mpi
 @pytest.mark.parametrize("kind_of_mesh", ["quarter", "periodic"])
 def test_a_checkpoint_reads_back_the_rows_it_was_written_from(kind_of_mesh, tmp_path):
@@ -219,12 +230,7 @@ def test_a_checkpoint_in_the_older_h5py_layout_reads(tmp_path):
 
 @pytest.mark.mpi
 def test_a_non_finite_field_in_a_checkpoint_is_refused(tmp_path):
-    lm = mesh("quarter")
-    lay = NaturalLayout(lm)
-    counts = serial_counts(lm)
-    folder = MC.bcast(str(tmp_path), root=0)
-    rows, extra, scalars = _rows(lm)
-    write_checkpoint(folder, lay, rows, extra, scalars, "{}", counts)
+    _, lay, counts, folder, rows = _written("quarter", tmp_path)
     if RANK == 0:
         with h5py.File(f"{folder}/state.h5", "a") as h5:
             h5["arrays/history"][-1] = np.nan        # the last rank's block
@@ -264,12 +270,7 @@ def test_field_files_of_a_periodic_cell_hold_the_full_mesh(tmp_path):
 @pytest.mark.parametrize("name, shape", [("u", "rows+1"), ("u", (None, 3)),
                                          ("broken", (None,))])
 def test_a_field_of_the_wrong_shape_is_refused(tmp_path, name, shape):
-    lm = mesh("quarter")
-    lay = NaturalLayout(lm)
-    counts = serial_counts(lm)
-    folder = MC.bcast(str(tmp_path), root=0)
-    rows, extra, scalars = _rows(lm)
-    write_checkpoint(folder, lay, rows, extra, scalars, "{}", counts)
+    _, lay, counts, folder, rows = _written("quarter", tmp_path)
     if RANK == 0:
         with h5py.File(f"{folder}/state.h5", "a") as h5:
             a = np.asarray(h5["arrays"][name])
