@@ -4,6 +4,7 @@ the solve whose u is accepted is exact, and the run's results are those of exact
 import json
 import os
 
+import numpy as np
 import pytest
 from mpi4py import MPI
 from petsc4py import PETSc
@@ -29,7 +30,6 @@ def test_an_intermediate_solve_stops_at_the_forcing_term(plate_msh):
     staggered loop), the same initial guess: with a damage change `change` the solve stops
     once the residual fell by FORCING * change, with fewer CG iterations than the exact
     solve, which reaches the scale-aware tolerance; the tolerances are restored after it."""
-    import numpy as np
     from pfpetsc.problem.simulation import Simulation
     sim = Simulation(plate_params(plate_msh))
     disp, solver = sim.disp, sim.disp.solver
@@ -101,7 +101,6 @@ def test_an_intermediate_damage_update_stops_at_the_forcing_term(plate_msh):
 def test_forcing_zero_makes_every_solve_exact(plate_msh):
     """-u_forcing 0: the setting of the forcing test above (an old factor, the damage
     changed), where the default forcing stops early, gives an exact solve."""
-    import numpy as np
     from pfpetsc.problem.simulation import Simulation
     db = PETSc.Options()
     db["u_forcing"] = "0"
@@ -172,6 +171,121 @@ def test_the_accepted_u_solve_of_every_step_is_exact(plate_msh, tmp_path, monkey
         assert all(c >= tol for c in step[:-1])
         start = n
     assert any(c > 0.0 for c in calls)
+
+
+
+# ------------------------------------------------ periodic cells: macro strains and contact
+def _mixed_cell():
+    """A 6-fiber periodic cell under eps_xx with eps_yy, gamma_xy free, solved exactly at
+    eps_xx = 1e-2; then the damage changed (the spectral split: the macro loop is
+    nonlinear; the damage is random per rank, so this runs serially). Returns the problem
+    and its state before the damage change."""
+    from test_periodic import local_mesh, problem, small_mesh
+    from scenes import params
+    from pfpetsc.problem.loading import Loading
+    dp = problem(local_mesh(small_mesh()), params({"materials.matrix.fracture": True}),
+                 Loading((1e-2, 0.0, 0.0), (True, False, False)))
+    dp.set_load(1.0)
+    dp.solve()
+    state = (dp.x.copy(), dp.free_strain.copy())
+    dp.d[:] = np.random.default_rng(0).uniform(0.0, 0.6, size=len(dp.d))
+    return dp, state
+
+
+def _restore(dp, state):
+    state[0].copy(dp.x)
+    dp.free_strain[:] = state[1]
+    dp._apply_macro()
+
+
+def _free_stress(dp):
+    s = dp.homogenized_stress()
+    return float(np.linalg.norm(s[1:])), float(np.linalg.norm(s))
+
+
+def test_an_intermediate_mixed_solve_stops_the_macro_loop_at_the_forcing_term():
+    """The free macro strains of an intermediate solve: the loop stops once the free
+    stresses fell by FORCING * change from their value after the first u-solve, with fewer
+    corrections than the exact solve, which reaches MACRO_RTOL."""
+    from pfpetsc.problem.displacement import MACRO_RTOL
+    dp, state = _mixed_cell()
+    change = 0.5
+    _restore(dp, state)
+    dp._solve_contact(change)              # the loop's first u-solve, at the old strains
+    sf0, _ = _free_stress(dp)
+    out = {}
+    for c in (change, 0.0):
+        _restore(dp, state)
+        m0 = dp.macro_passes
+        dp.solve(change=c)
+        out[c] = (dp.macro_passes - m0, *_free_stress(dp))
+    (p_loose, sf_loose, s_loose), (p_exact, sf_exact, s_exact) = out[change], out[0.0]
+    assert sf_exact <= MACRO_RTOL * s_exact
+    assert sf_loose <= FORCING * change * sf0                # the forcing term is met ...
+    assert sf_loose > 100 * MACRO_RTOL * s_loose             # ... and no more than needed
+    assert 1 <= p_loose < p_exact
+
+
+def test_forcing_zero_makes_the_mixed_solve_exact():
+    from pfpetsc.problem.displacement import MACRO_RTOL
+    db = PETSc.Options()
+    db["u_forcing"] = "0"
+    try:
+        dp, state = _mixed_cell()
+    finally:
+        db.delValue("u_forcing")
+    _restore(dp, state)
+    dp.solve(change=0.5)
+    sf, s = _free_stress(dp)
+    assert sf <= MACRO_RTOL * s
+
+
+def _contact_solves(forcing=None) -> dict:
+    """A compressed cell whose interface points all start on the open branch, solved as an
+    intermediate (change 0.5) and as an exact solve from the same state: per change, the
+    SNES solves it took and the closed points it left (the set of its own gaps)."""
+    from test_periodic import local_mesh, problem, small_mesh
+    from scenes import params
+    from pfpetsc.problem.loading import Loading
+    db = PETSc.Options()
+    if forcing is not None:
+        db["u_forcing"] = forcing
+    try:
+        dp = problem(local_mesh(small_mesh()), params({"materials.matrix.fracture": False}),
+                     Loading((-1e-2, 0.0, 0.0), (True, True, True)))
+    finally:
+        if forcing is not None:
+            db.delValue("u_forcing")
+    dp.set_load(1.0)
+    x0 = dp.x.copy()
+    out = {}
+    for c in (0.5, 0.0):
+        x0.copy(dp.x)
+        dp.closed[:] = False
+        s0 = dp.solver.stats["solves"]
+        dp.solve(change=c)
+        gn, _ = dp.coh.gaps(dp.u)
+        assert np.array_equal(dp.closed, gn < 0.0)
+        out[c] = (dp.solver.stats["solves"] - s0,
+                  MPI.COMM_WORLD.allreduce(int(dp.closed.sum())))
+    assert out[0.0][1] > 0                              # the test closes points
+    return out
+
+
+@pytest.mark.mpi
+def test_an_intermediate_solve_updates_the_contact_set_once():
+    """The exact solve iterates the contact active set to a fixed point (several
+    u-solves); an intermediate one solves once and hands the set its gaps give to the next
+    solve."""
+    out = _contact_solves()
+    assert out[0.5][0] == 1 and out[0.5][1] > 0
+    assert out[0.0][0] >= 2
+
+
+@pytest.mark.mpi
+def test_forcing_zero_iterates_the_contact_set_in_every_solve():
+    out = _contact_solves("0")
+    assert out[0.5] == out[0.0] and out[0.0][0] >= 2
 
 
 # the paper benchmark's cell, coarse: debond onset and growth over four steps, then kink

@@ -150,3 +150,35 @@ def test_report_draws_the_tiled_cell(runs):
     tiled = [p for p in made if p.endswith("_2x2.png")]
     assert any(p.endswith("damage_end_2x2.png") for p in tiled)
     assert all(os.path.getsize(p) > 10_000 for p in tiled)
+
+
+@pytest.mark.mpi
+def test_inexact_intermediate_solves_give_the_curve_of_exact_ones(runs, tmp_path_factory):
+    """The fixture's run (default forcing: intermediate u-solves loosen the macro-strain
+    loop and update the contact set once) against exact intermediate solves
+    (-u_forcing 0), through the first debond: the same steps, staggered iterations and
+    broken points, the curve to 1e-5 (measured 1.5e-7), with fewer Newton iterations
+    (measured 140 against 195 on 1 rank)."""
+    out = shared_dir(tmp_path_factory, "exact_u")
+    db = PETSc.Options()
+    db["u_forcing"] = "0"
+    try:
+        assert run_scene(scene("loading.max_strain=0.022", "output.fields=false",
+                               "output.plots=false"), out, verbosity=0) == 0
+    finally:
+        db.delValue("u_forcing")
+    MPI.COMM_WORLD.Barrier()                # rank 0 writes summary.json last
+    exact, loose = history(out), history(runs["world"])
+    # the steps both took (the exact run's last one is cut at its max_strain)
+    pairs = [(a, b) for a, b in zip(exact, loose)
+             if b["strain_x"] == pytest.approx(a["strain_x"], rel=1e-7)]
+    assert len(pairs) == len(exact) - 1 >= 12
+    assert pairs[-1][0]["broken_fraction"] > 0         # the debond is among the steps
+    for a, b in pairs:
+        assert b["staggered"] == a["staggered"] and b["broken_fraction"] == a["broken_fraction"]
+        assert b["stress_x"] == pytest.approx(a["stress_x"], rel=1e-5)
+        assert b["strain_y"] == pytest.approx(a["strain_y"], rel=1e-5)
+    newton = [sum(int(r["newton"]) for r in h) for h in zip(*pairs)]
+    assert newton[1] < 0.85 * newton[0]
+    s = json.load(open(os.path.join(out, "summary.json")))["iterations"]
+    assert s["macro_passes"] > 0 and s["u_solves"] > s["macro_passes"]

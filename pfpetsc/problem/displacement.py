@@ -14,7 +14,7 @@ from ..fem.fields import make_spaces
 from ..mesh.meshdata import MeshError
 from ..physics.elasticity import lame
 from ..physics.interface import InterfaceLaw
-from ..solvers.newton import NewtonSolver
+from ..solvers.newton import NewtonSolver, forcing_term
 from ..solvers.petsc_opts import SolverError
 from ..solvers.profiling import phase
 
@@ -174,30 +174,37 @@ class DisplacementProblem:
     def solve(self, change: float = 0.0) -> int:
         """u-solve at the current load, damage and interface state (SolverError if it does
         not converge); on a periodic cell with free macro strain components, also those.
-        `change` > 0: an intermediate solve of the staggered loop, to the looser tolerance
-        of NewtonSolver.solve (not on such a periodic cell: its macro-strain loop needs
-        exact u-solves to reach MACRO_RTOL)."""
+        `change` > 0: an intermediate solve of the staggered loop, to the looser tolerances
+        of NewtonSolver.solve (and of `_solve_mixed`)."""
         if np.any(self.free):
-            return self._solve_mixed()
+            return self._solve_mixed(change)
         return self._solve_contact(change)
 
-    def _solve_mixed(self) -> int:
+    def _solve_mixed(self, change: float = 0.0) -> int:
         """Newton on the free macro strain components e_f of a periodic cell, the condensed
         form of the bordered system [K, K_ue; K_eu, K_ee]: each pass solves u at fixed e_f,
         then e_f -= S^-1 Sigma_f with the exact condensed tangent S = dSigma_f/de_f at that
         u (two more solves with the u-tangent). Linear elastic states take one correction;
-        the loop ends when Sigma_f <= MACRO_RTOL |Sigma|."""
-        its = self._solve_contact()
+        the loop ends when Sigma_f <= MACRO_RTOL |Sigma|. An intermediate solve (`change`
+        > 0) ends once Sigma_f has also fallen by the forcing term eta of its u-solves
+        (newton.FORCING), relative to Sigma_f after its first u-solve: its u only feeds the
+        next damage update, as for the u-solves themselves. A relative reduction, for the
+        reason given at newton.FORCING."""
+        its = self._solve_contact(change)
         free = np.flatnonzero(self.free)
+        eta = forcing_term(self.solver.forcing, change)
+        sf0 = None
         for _ in range(MACRO_MAX_PASSES):
             s = self.homogenized_stress()
-            if np.linalg.norm(s[free]) <= MACRO_RTOL * np.linalg.norm(s):
+            sf = float(np.linalg.norm(s[free]))
+            sf0 = sf if sf0 is None else sf0
+            if sf <= max(MACRO_RTOL * float(np.linalg.norm(s)), eta * sf0):
                 return its
             self.macro_passes += 1
             S = self._condensed_tangent()[np.ix_(free, free)]
             self.free_strain[free] -= np.linalg.solve(S, s[free])
             self._apply_macro()
-            its += self._solve_contact()
+            its += self._solve_contact(change)
         raise SolverError("macro strain (free components of a periodic cell)", "max passes",
                           f"{MACRO_MAX_PASSES} passes, homogenized stress on the free "
                           f"components {self.homogenized_stress()[free]}")
@@ -231,9 +238,14 @@ class DisplacementProblem:
         return self.comm.tompi4py().allreduce(part) / self.constraints.area
 
     def _solve_contact(self, change: float = 0.0) -> int:
-        """u-solve iterating the contact active set to a fixed point."""
+        """u-solve iterating the contact active set to a fixed point; an intermediate solve
+        (`change` > 0) solves once and leaves the set its gaps give for the next solve:
+        like its u, the set is only input to the next damage update, and each pass is a
+        whole Newton solve (measured on rve-tension: 839 -> 500 u-solves, docs/solvers.md).
+        The exact solve after the last damage update iterates to the fixed point."""
         its = 0
         mc = self.comm.tompi4py()
+        once = forcing_term(self.solver.forcing, change) > 0.0     # -u_forcing 0: exact
         for _ in range(self.max_contact_passes):
             with phase("u-solve"):
                 its += self.solver.solve(self.x, change)
@@ -242,7 +254,7 @@ class DisplacementProblem:
             closed = gn < 0.0
             changed = mc.allreduce(int(np.count_nonzero(closed != self.closed)))
             self.closed = closed
-            if changed == 0:
+            if changed == 0 or once:
                 return its
         raise SolverError("contact active set", "max passes",
                           f"{self.max_contact_passes} passes without a fixed point")

@@ -77,6 +77,7 @@ class Run:
         self.detector = EventDetector(len(sim.lm.fibers), self.state.results,
                                       LOAD_COLUMNS[lp.path])
         self._ls_seen = {"shortened": 0, "extra_residuals": 0, "unresolved": 0}
+        self._solves_seen = (0, 0)     # (u solves, macro passes) booked so far
 
     def _resume(self) -> str:
         """Collective: the state of the checkpoint in out_dir; an error text if there is
@@ -207,7 +208,12 @@ class Run:
                                        self.path.jumped)
         for k in ("staggered", "newton", "linear"):
             setattr(st.totals, k, getattr(st.totals, k) + int(getattr(stats, k)))
-        ls = self.sim.disp.solver.linesearch
+        disp = self.sim.disp
+        now = (disp.solver.stats["solves"], disp.macro_passes)
+        st.totals.u_solves += now[0] - self._solves_seen[0]
+        st.totals.macro_passes += now[1] - self._solves_seen[1]
+        self._solves_seen = now
+        ls = disp.solver.linesearch
         if ls is not None:
             # increments of this process's counters: the totals survive restarts
             seen, self._ls_seen = self._ls_seen, dict(ls.stats)

@@ -64,6 +64,10 @@ class Totals:
     u_steps_shortened: int = 0
     u_linesearch_residuals: int = 0
     u_linesearch_unresolved: int = 0
+    # SNES solves of u (one per contact-active-set pass) and, on a periodic cell with free
+    # macro strain components, the macro-strain corrections (DisplacementProblem)
+    u_solves: int = 0
+    macro_passes: int = 0
 
 
 @dataclass
