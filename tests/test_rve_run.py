@@ -158,7 +158,7 @@ def test_inexact_intermediate_solves_give_the_curve_of_exact_ones(runs, tmp_path
     loop and update the contact set once) against exact intermediate solves
     (-u_forcing 0), through the first debond: the same steps, staggered iterations and
     broken points, the curve to 1e-5 (measured 1.5e-7), with fewer Newton iterations
-    (measured 140 against 195 on 1 rank)."""
+    (measured 133 against 172 on 1 and 2 ranks)."""
     out = shared_dir(tmp_path_factory, "exact_u")
     db = PETSc.Options()
     db["u_forcing"] = "0"
