@@ -360,3 +360,30 @@ def test_a_step_below_snes_stol_with_a_large_residual_is_a_failure():
     with pytest.raises(SolverError, match="STALLED"):
         P.solver.solve(P.x)
     assert P.solver.snes.getConvergedReason() == PETSc.SNES.ConvergedReason.CONVERGED_SNORM_RELATIVE
+
+
+def test_element_scatter_builds_within_a_kib_per_cell():
+    """The pattern of a structured 2-component P1 mesh (80k triangles), upper layout: the
+    set-up's peak of numpy memory stays below 1 KiB per cell (measured 0.6; the
+    whole-array version it replaced peaked at 2.1, the top of an RVE's set-up), and the
+    pattern is that of the mesh's vertex graph: 2 x 2 blocks on the diagonal and on each
+    edge."""
+    import tracemalloc
+    nx = 201
+    v = np.arange(nx * nx).reshape(nx, nx)
+    a, b, c, d = v[:-1, :-1].ravel(), v[:-1, 1:].ravel(), v[1:, :-1].ravel(), v[1:, 1:].ravel()
+    tri = np.concatenate([np.stack([a, b, d], 1), np.stack([a, d, c], 1)])
+    dofs = np.stack([2 * tri, 2 * tri + 1], 2).reshape(len(tri), 6).astype(PETSc.IntType)
+    tracemalloc.start()
+    try:
+        sc = ElementScatter(dofs, 2 * nx * nx, symmetric=True)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak <= 1024 * len(tri)
+    edges = 3 * (nx - 1) ** 2 + 2 * (nx - 1)         # horizontal, vertical, diagonal
+    assert sc.nnz == 4 * (nx * nx + 2 * edges)
+    assert np.all(np.diff(sc.indptr) > 0)
+    for r in (0, 2 * nx * nx // 2 + 1, 2 * nx * nx - 1):   # sorted, unique columns
+        cols = sc.cols[sc.indptr[r]:sc.indptr[r + 1]]
+        assert np.all(np.diff(cols) > 0) and r in cols

@@ -65,56 +65,108 @@ class ElementScatter:
     """
 
     def __init__(self, dofs: np.ndarray, nloc: int, symmetric: bool = False):
-        dofs = np.asarray(dofs, dtype=np.int64)
+        # Built one element-matrix entry position (a column of `dofs` pairs) at a time:
+        # the whole-array version held ~10 int64 arrays of 21 entries per cell at once,
+        # 1.7 KiB per cell, the peak of the set-up (docs/rve.md, memory).
+        dofs = np.asarray(dofs)
         n, m = dofs.shape
-        stride = max(nloc, 1)
+        stride = np.int64(max(nloc, 1))
         if symmetric:
             I, J = np.triu_indices(m)
-            r, c = dofs[:, I].T.ravel(), dofs[:, J].T.ravel()   # (pair, cell) order
-            ok = (r >= 0) & (c >= 0)
-            if np.any(ok & (r == c) & np.repeat(I != J, n)):
-                raise ValueError("ElementScatter(symmetric=True): a cell repeats a dof")
-            lo, hi = np.minimum(r[ok], c[ok]), np.maximum(r[ok], c[ok])
-            upair, self.inv = np.unique(lo * stride + hi, return_inverse=True)
-            plo, phi = upair // stride, upair % stride
-            # both orientations of every pair (once on the diagonal) -> CSR entries
-            off = plo != phi
-            rows = np.concatenate([plo, phi[off]])
-            cols = np.concatenate([phi, plo[off]])
-            src = np.concatenate([np.arange(len(upair)), np.flatnonzero(off)])
-            key = rows * stride + cols
-            order = np.argsort(key, kind="stable")
-            uniq = key[order]
-            self.src = src[order]       # CSR entry -> summed pair
-            self.npairs = len(upair)
-            self.shape = (len(I) * n,)
         else:
-            rows = np.repeat(dofs, m, axis=1).ravel()
-            cols = np.tile(dofs, (1, m)).ravel()
-            ok = (rows >= 0) & (cols >= 0)
-            uniq, self.inv = np.unique(rows[ok] * stride + cols[ok], return_inverse=True)
+            I, J = np.repeat(np.arange(m), m), np.tile(np.arange(m), m)
+        self.shape = (len(I) * n,)
+        # entries on a negative dof go to one extra bin, dropped after the sum: no gather
+        # of the kept entries at every assembly
+        keys, dropped = [], False
+        for a, b in zip(I, J):
+            key, ok = self._keys(dofs, a, b, stride, symmetric)
+            if symmetric and a != b and np.any(ok & (dofs[:, a] == dofs[:, b])):
+                raise ValueError("ElementScatter(symmetric=True): a cell repeats a dof")
+            dropped |= not ok.all()
+            keys.append(np.unique(key[ok]))
+        upair = _unique_inplace(np.concatenate(keys) if keys else np.zeros(0, np.int64))
+        del keys
+        self.npairs = len(upair)
+        self.inv = np.empty(self.shape, dtype=np.intp)
+        # the element matrices' layout: (pair, cell) upper triangles or (cell, m, m)
+        inv = self.inv.reshape(len(I), n) if symmetric else self.inv.reshape(n, len(I)).T
+        for k, (a, b) in enumerate(zip(I, J)):
+            key, ok = self._keys(dofs, a, b, stride, symmetric)
+            inv[k] = np.searchsorted(upair, key)
+            inv[k][~ok] = self.npairs
+        self.bins = self.npairs + 1 if dropped else self.npairs
+        rows, cols = (upair // stride).astype(INT), (upair % stride).astype(INT)
+        del upair
+        if symmetric:
+            # upper entries (lo, hi) in row lo, in the pairs' (row, column) order; lower
+            # ones (hi, lo) in row hi, by a stable sort on hi (lo ascending within a row)
+            # and before the row's upper entries (lo < hi): the CSR of both orientations
+            off = np.flatnonzero(rows != cols).astype(INT)
+            lower = off[np.argsort(cols[off], kind="stable")]
+            del off
+            n_up = np.bincount(rows, minlength=nloc)
+            n_low = np.bincount(cols[lower], minlength=nloc)
+            self.indptr = np.concatenate([[0], np.cumsum(n_up + n_low)]).astype(INT)
+            self.nnz = int(self.indptr[-1])
+            self.src = np.empty(self.nnz, dtype=np.intp)   # CSR entry -> summed pair
+            self.cols = np.empty(self.nnz, dtype=INT)
+            start = self.indptr[:-1]
+            # each entry's place: its row's start, after the lower run for an upper entry,
+            # plus its rank within its run
+            pos = np.arange(self.npairs, dtype=np.int64)
+            pos -= (np.cumsum(n_up) - n_up)[rows]
+            pos += start[rows]
+            pos += n_low[rows]
+            self.src[pos] = np.arange(self.npairs)
+            self.cols[pos] = cols
+            low_rows = cols[lower]
+            pos = np.arange(len(lower), dtype=np.int64)
+            pos -= (np.cumsum(n_low) - n_low)[low_rows]
+            pos += start[low_rows]
+            self.src[pos] = lower
+            self.cols[pos] = rows[lower]
+        else:
             self.src = None
-            self.shape = (n * m * m,)
-        # None: every entry is kept (the usual case), so `add` needs no gather
-        self.keep = None if ok.all() else np.flatnonzero(ok)
-        self.nnz = len(uniq)
-        self.cols = (uniq % stride).astype(INT)
-        self.indptr = np.concatenate(
-            [[0], np.cumsum(np.bincount(uniq // stride, minlength=nloc))]).astype(INT)
+            self.nnz = self.npairs
+            self.cols = cols
+            self.indptr = np.concatenate(
+                [[0], np.cumsum(np.bincount(rows, minlength=nloc))]).astype(INT)
+
+    @staticmethod
+    def _keys(dofs, a, b, stride, symmetric):
+        """The (row, column) keys of the entries (a, b) of every cell (the unordered pair
+        in the upper layout), and where both dofs are kept."""
+        r, c = dofs[:, a].astype(np.int64), dofs[:, b].astype(np.int64)
+        ok = (r >= 0) & (c >= 0)
+        if symmetric:
+            r, c = np.minimum(r, c), np.maximum(r, c)
+        return r * stride + c, ok
 
     def values(self, K: np.ndarray) -> np.ndarray:
         """The summed CSR values of the local pattern (rows, then columns, ascending)."""
         w = np.ascontiguousarray(K).reshape(self.shape)
-        if self.keep is not None:
-            w = w[self.keep]
+        summed = np.bincount(self.inv, weights=w, minlength=self.bins)
         if self.src is None:
-            return np.bincount(self.inv, weights=w, minlength=self.nnz)
-        return np.bincount(self.inv, weights=w, minlength=self.npairs)[self.src]
+            return summed[:self.nnz]
+        return summed[self.src]
 
     def add(self, A: PETSc.Mat, K: np.ndarray) -> None:
         if self.nnz == 0:
             return
         A.setValuesLocalCSR(self.indptr, self.cols, self.values(K), addv=ADD)
+
+
+def _unique_inplace(a: np.ndarray) -> np.ndarray:
+    """np.unique(a), sorting `a` itself (np.unique sorts a copy: one array less at the
+    peak of ElementScatter's set-up)."""
+    a.sort()
+    if len(a) == 0:
+        return a
+    keep = np.empty(len(a), dtype=bool)
+    keep[0] = True
+    np.not_equal(a[1:], a[:-1], out=keep[1:])
+    return a[keep]
 
 
 def _same(a: np.ndarray | None, b: np.ndarray | None) -> bool:
