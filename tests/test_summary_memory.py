@@ -56,3 +56,24 @@ def test_memory_summary_sums_the_ranks():
     assert abs(m["peak_rss_mib_all_ranks"] - sum(mine)) < comm.size * (1.0 + 0.01 * max(mine))
     assert m["kib_per_cell"] == pytest.approx(m["peak_rss_mib_all_ranks"] * 1024 / 1024, rel=1e-3)
     assert memory_summary(comm, {"cells": 0})["kib_per_cell"] is None
+
+
+def test_setup_memory_bench_reports_every_stage(tmp_path):
+    """scripts/bench/setup_memory.py on a coarse cell (a subprocess: it wraps the set-up
+    functions): one line per stage in set-up order, the first step's last, with numpy's
+    traced memory."""
+    import subprocess
+    import sys
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    r = subprocess.run([sys.executable, os.path.join(root, "scripts", "bench", "setup_memory.py"),
+                        "single-fiber", "mesh.h_fine=0.003", "--trace"],
+                       capture_output=True, text=True, cwd=tmp_path, timeout=300)
+    assert r.returncode == 0, r.stderr
+    lines = r.stdout.splitlines()
+    stages = [ln.split()[2] for ln in lines]
+    assert stages[0] == "start" and stages[-2] == "Simulation" and stages[-1] == "first"
+    order = ["build.generate", "build.split_interfaces", "build.distribute",
+             "displacement.make_spaces", "displacement.BulkOperator",
+             "displacement.NewtonSolver", "simulation.DamageProblem"]
+    assert [s for s in stages if s in order] == order
+    assert all("RSS" in ln and "HWM" in ln and "numpy" in ln for ln in lines)

@@ -1,0 +1,90 @@
+"""Resident memory after each set-up stage of a scene, and after its first step (1 rank).
+
+    python scripts/bench/setup_memory.py SCENE [key=value ...] [--trace] [--trim]
+
+Wraps the set-up functions (mesh generation, splitting, distribution, spaces, the
+operators, the solvers) and prints, after each, the process's resident set (VmRSS), its
+high-water mark (VmHWM) and with --trace numpy's traced memory (current / peak,
+tracemalloc). --trim returns freed heap memory to the system after each stage
+(malloc_trim), which shows what a stage keeps rather than what the allocator retains.
+PETSc's own allocations: add PETSC_OPTIONS="-malloc_view" (docs/rve.md).
+"""
+from __future__ import annotations
+
+import ctypes
+import sys
+import time
+import tracemalloc
+
+
+def status_mib() -> dict:
+    out = {}
+    with open("/proc/self/status") as f:
+        for line in f:
+            if line.startswith(("VmRSS", "VmHWM")):
+                k, v = line.split(":")
+                out[k] = int(v.split()[0]) / 1024
+    return out
+
+
+class Stages:
+    def __init__(self, trim: bool):
+        self.t0 = time.perf_counter()
+        self.last = status_mib()["VmRSS"]
+        self.libc = ctypes.CDLL("libc.so.6") if trim else None
+
+    def report(self, name: str) -> None:
+        if self.libc is not None:
+            self.libc.malloc_trim(0)
+        r = status_mib()
+        if tracemalloc.is_tracing():
+            cur, peak = tracemalloc.get_traced_memory()
+            name = f"{name} [numpy {cur / 2**20:.0f} / peak {peak / 2**20:.0f} MiB]"
+        print(f"{time.perf_counter() - self.t0:7.1f} s  {name:60s} RSS {r['VmRSS']:8.0f} MiB "
+              f"({r['VmRSS'] - self.last:+7.0f})  HWM {r['VmHWM']:8.0f}", flush=True)
+        self.last = r["VmRSS"]
+
+    def wrap(self, module, name: str) -> None:
+        f = getattr(module, name)
+
+        def timed(*a, **k):
+            out = f(*a, **k)
+            self.report(f"{module.__name__.rsplit('.', 1)[-1]}.{name}")
+            return out
+        setattr(module, name, timed)
+
+
+def main(argv) -> int:
+    flags = {a for a in argv if a.startswith("--")}
+    args = [a for a in argv if not a.startswith("--")]
+    if not args or flags - {"--trace", "--trim"}:
+        print(__doc__, file=sys.stderr)
+        return 2
+    if "--trace" in flags:
+        tracemalloc.start()
+    import pfpetsc.mesh.build as build
+    import pfpetsc.problem.displacement as disp
+    import pfpetsc.problem.simulation as simm
+    from pfpetsc.scene import load_scene
+    from pfpetsc.scene.params import Params
+    st = Stages("--trim" in flags)
+    for name in ("generate", "split_interfaces", "renumber_split_mesh", "identify",
+                 "distribute"):
+        st.wrap(build, name)
+    for name in ("make_spaces", "material_arrays", "BulkOperator", "interface_law",
+                 "NewtonSolver"):
+        st.wrap(disp, name)
+    for name in ("DisplacementProblem", "DamageProblem", "EnergyLedger"):
+        st.wrap(simm, name)
+    params = Params.from_scene(load_scene(args[0], args[1:]))
+    st.report("start")
+    sim = simm.Simulation(params)
+    st.report("Simulation")
+    sim.disp.set_load(params.loading.initial_step)
+    stats = sim.stag.solve()
+    st.report(f"first step ({stats.staggered} staggered, {stats.newton} Newton)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
