@@ -240,6 +240,32 @@ def test_forcing_zero_makes_the_mixed_solve_exact():
     assert sf <= MACRO_RTOL * s
 
 
+def test_a_slow_intermediate_macro_loop_iterates_the_contact_set_again(monkeypatch):
+    """A condensed tangent 10 times too stiff (each correction a tenth of Newton's): after
+    MACRO_LOOSE_CONTACT_PASSES corrections on a once-updated contact set, the remaining
+    ones iterate it to a fixed point; the loop still meets its forcing term."""
+    from pfpetsc.problem.displacement import MACRO_LOOSE_CONTACT_PASSES, DisplacementProblem
+    dp, state = _mixed_cell()
+    tangent = DisplacementProblem._condensed_tangent
+    monkeypatch.setattr(DisplacementProblem, "_condensed_tangent",
+                        lambda self: 10.0 * tangent(self))
+    calls = []
+    contact = DisplacementProblem._solve_contact
+
+    def spy(self, change=0.0, fixed_point=False):
+        calls.append(fixed_point)
+        return contact(self, change, fixed_point)
+
+    monkeypatch.setattr(DisplacementProblem, "_solve_contact", spy)
+    _restore(dp, state)
+    m0 = dp.macro_passes
+    dp.solve(change=0.5)
+    passes = dp.macro_passes - m0
+    assert passes > MACRO_LOOSE_CONTACT_PASSES
+    assert calls == [False] * (1 + MACRO_LOOSE_CONTACT_PASSES) + \
+        [True] * (passes - MACRO_LOOSE_CONTACT_PASSES)
+
+
 def _contact_solves(forcing=None) -> dict:
     """A compressed cell whose interface points all start on the open branch, solved as an
     intermediate (change 0.5) and as an exact solve from the same state: per change, the

@@ -313,3 +313,31 @@ def test_a_fiber_whose_first_broken_point_shares_its_node_with_an_intact_one():
                 "max_damage": 0.0}, p)
     f = det.r.fibers[0]
     assert f.onset_step == 1 and f.debond_angle_deg == 0.0 and f.debond_centre_deg == -90.0
+
+
+def test_a_failed_step_is_retried_and_says_so(tmp_path, capsys, monkeypatch):
+    """A step whose solve fails (here the third, once) is retried from the saved state with
+    half the increment; at the default verbosity the run prints one line naming the load,
+    the solver's reason and the new increment, and the summary counts the retry."""
+    from pfpetsc.problem.simulation import Simulation
+    from pfpetsc.solvers.petsc_opts import SolverError
+    solve_at = Simulation.solve_at
+    calls = []
+
+    def flaky(self, load, stop=None):
+        calls.append(load)
+        if len(calls) == 3:
+            raise SolverError("staggered loop", "max iterations", "made to fail once")
+        return solve_at(self, load, stop)
+
+    monkeypatch.setattr(Simulation, "solve_at", flaky)
+    p = scene("loading.max_strain=0.004", "output.fields=false", "output.plots=false")
+    assert _run_scene(p, tmp_path / "o", verbosity=1) == 0
+    out = capsys.readouterr().out
+    if MPI.COMM_WORLD.Get_rank() == 0:
+        lines = [ln for ln in out.splitlines() if "retrying with increment" in ln]
+        assert len(lines) == 1 and "max iterations" in lines[0], out
+        assert f"step from {calls[1]:.6g} failed" in lines[0]      # the last accepted load
+    s = json.load(open(tmp_path / "o" / "summary.json"))
+    assert s["iterations"]["step_retries"] == 1
+    assert calls[3] < calls[2]                     # the retry: a smaller increment

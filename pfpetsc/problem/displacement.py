@@ -70,6 +70,10 @@ def _scaled(value: float, factor: np.ndarray):
 # free macro strain components of a periodic cell (DisplacementProblem._solve_mixed)
 MACRO_RTOL = 1e-8
 MACRO_MAX_PASSES = 20
+# An intermediate solve's macro passes update the contact set once each; after this many
+# without reaching their target the remaining passes iterate it to a fixed point, as an
+# exact solve's do (a set that changes between passes can keep Sigma_f from settling)
+MACRO_LOOSE_CONTACT_PASSES = 5
 
 
 class DisplacementProblem:
@@ -194,7 +198,7 @@ class DisplacementProblem:
         free = np.flatnonzero(self.free)
         eta = forcing_term(self.solver.forcing, change)
         sf0 = None
-        for _ in range(MACRO_MAX_PASSES):
+        for k in range(MACRO_MAX_PASSES):
             s = self.homogenized_stress()
             sf = float(np.linalg.norm(s[free]))
             sf0 = sf if sf0 is None else sf0
@@ -204,7 +208,7 @@ class DisplacementProblem:
             S = self._condensed_tangent()[np.ix_(free, free)]
             self.free_strain[free] -= np.linalg.solve(S, s[free])
             self._apply_macro()
-            its += self._solve_contact(change)
+            its += self._solve_contact(change, fixed_point=k >= MACRO_LOOSE_CONTACT_PASSES)
         raise SolverError("macro strain (free components of a periodic cell)", "max passes",
                           f"{MACRO_MAX_PASSES} passes, homogenized stress on the free "
                           f"components {self.homogenized_stress()[free]}")
@@ -237,15 +241,17 @@ class DisplacementProblem:
         part = self.bulk.stress_integral(self.u, self.d)
         return self.comm.tompi4py().allreduce(part) / self.constraints.area
 
-    def _solve_contact(self, change: float = 0.0) -> int:
+    def _solve_contact(self, change: float = 0.0, fixed_point: bool = False) -> int:
         """u-solve iterating the contact active set to a fixed point; an intermediate solve
-        (`change` > 0) solves once and leaves the set its gaps give for the next solve:
-        like its u, the set is only input to the next damage update, and each pass is a
-        whole Newton solve (measured on rve-tension: 839 -> 500 u-solves, docs/solvers.md).
-        The exact solve after the last damage update iterates to the fixed point."""
+        (`change` > 0, unless `fixed_point`) solves once and leaves the set its gaps give
+        for the next solve: like its u, the set is only input to the next damage update,
+        and each pass is a whole Newton solve (measured on rve-tension: 839 -> 500
+        u-solves, docs/solvers.md). The exact solve after the last damage update iterates
+        to the fixed point."""
         its = 0
         mc = self.comm.tompi4py()
-        once = forcing_term(self.solver.forcing, change) > 0.0     # -u_forcing 0: exact
+        # -u_forcing 0: exact
+        once = not fixed_point and forcing_term(self.solver.forcing, change) > 0.0
         for _ in range(self.max_contact_passes):
             with phase("u-solve"):
                 its += self.solver.solve(self.x, change)

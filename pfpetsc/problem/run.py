@@ -58,6 +58,10 @@ class Run:
         lp = self.params.loading
         say = (lambda msg: print(f"  {msg}", flush=True)) \
             if self.rank == 0 and self.verbosity > 1 else None
+        # a failed step and its retry are worth a line at the default verbosity: a long
+        # run that retries its crack step otherwise only shows it in the step's time
+        warn = (lambda msg: print(f"  {msg}", flush=True)) \
+            if self.rank == 0 and self.verbosity > 0 else None
         self.controller = StepController(lp.initial_step, lp.min_step, lp.max_step)
         solver = self.params.solver
         self.path = EventControl(sim, lp.onset_tol, log=say, tau=lp.dissipation_step,
@@ -68,7 +72,7 @@ class Run:
                                  if solver.acceleration == "anderson" else 0) \
             if lp.control == "dissipation" \
             else StrainControl(sim, lp.onset_refine, lp.onset_tol, log=say)
-        self.stepper = Stepper(self.controller, self.path, sim.save, sim.restore, log=say)
+        self.stepper = Stepper(self.controller, self.path, sim.save, sim.restore, log=warn)
         dofs = {k: sp.global_size for k, sp in sim.disp.spaces.items()}
         dofs.setdefault("damage", 0)
         self.mesh_summary = mesh_summary(sim.lm, dofs)
