@@ -67,7 +67,7 @@ class ElementScatter:
     def __init__(self, dofs: np.ndarray, nloc: int, symmetric: bool = False):
         # Built one element-matrix entry position (a column of `dofs` pairs) at a time:
         # the whole-array version held ~10 int64 arrays of 21 entries per cell at once,
-        # 1.7 KiB per cell, the peak of the set-up (docs/rve.md, memory).
+        # about 2 KiB per cell, the peak of an RVE's set-up (docs/rve.md).
         dofs = np.asarray(dofs)
         n, m = dofs.shape
         stride = np.int64(max(nloc, 1))
