@@ -355,3 +355,25 @@ def test_inexact_solves_give_the_results_of_exact_ones(tmp_path_factory):
         assert float(h[f][-1]["stress_x"]) < 0.1 * s[f]["peak_stress"]
     newton = {f: sum(int(r["newton"]) for r in h[f]) for f in out}
     assert newton["default"] < 0.8 * newton["0"]
+
+
+def test_a_tangent_solve_that_fails_on_a_reused_factor_is_repeated_on_a_fresh_one():
+    """The condensed tangent after the damage changed, on the factor of the undamaged
+    state, with CG capped at 3 iterations: the first solve fails on the old factor, is
+    repeated once on one built from the current Jacobian and converges; the second
+    component's solve runs on that factor at once; the tangent is that of an exact solve."""
+    dp, state = _mixed_cell()
+    solver = dp.solver
+    ksp = solver.snes.getKSP()
+    _restore(dp, state)
+    r0, b0 = solver.stats["retries"], solver.pc.builds
+    max_it = ksp.getTolerances()[3]
+    ksp.setTolerances(max_it=3)
+    try:
+        S = dp._condensed_tangent()
+    finally:
+        ksp.setTolerances(max_it=max_it)
+    assert solver.stats["retries"] == r0 + 1
+    assert solver.pc.builds == b0 + 1
+    ref = dp._condensed_tangent()                    # on the fresh factor, uncapped
+    assert np.allclose(S, ref, rtol=1e-5, atol=1e-9 * np.abs(ref).max())

@@ -291,8 +291,23 @@ class NewtonSolver:
 
     def tangent_solve(self, x: PETSc.Vec, b: PETSc.Vec, y: PETSc.Vec) -> None:
         """y = J(x)^-1 b with the SNES's own KSP (and its current preconditioner) on the
-        Jacobian re-assembled at x; SolverError unless the KSP converged."""
+        Jacobian re-assembled at x; SolverError unless the KSP converged. A KSP that fails
+        on a reused preconditioner is repeated once on one built from J(x), as a Newton
+        solve is (measured: rve-500's failure step stopped on DIVERGED_MAX_IT of a tangent
+        solve on the factor of an earlier damage state)."""
         self.problem.jacobian(x, self.A)
+        reason, its = self._tangent_ksp(b, y)
+        if reason <= 0 and self.pc.enabled:
+            self.stats["retries"] += 1
+            self.pc.invalidate()
+            self.pc.update(self.A, its)            # P = J(x): rebuilt by the next solve
+            reason, its = self._tangent_ksp(b, y)
+        if reason <= 0:
+            raise SolverError("displacement tangent (KSP u_)",
+                              reason_name(PETSc.KSP.ConvergedReason, reason),
+                              f"after {its} iterations")
+
+    def _tangent_ksp(self, b: PETSc.Vec, y: PETSc.Vec) -> tuple[int, int]:
         ksp = self.snes.getKSP()
         y.zeroEntries()
         rtol = ksp.getTolerances()[0]
@@ -302,12 +317,8 @@ class NewtonSolver:
             ksp.solve(b, y)
         finally:
             ksp.setTolerances(rtol=rtol)
-        reason = ksp.getConvergedReason()
         self.stats["linear"] += ksp.getIterationNumber()
-        if reason <= 0:
-            raise SolverError("displacement tangent (KSP u_)",
-                              reason_name(PETSc.KSP.ConvergedReason, reason),
-                              f"after {ksp.getIterationNumber()} iterations")
+        return ksp.getConvergedReason(), ksp.getIterationNumber()
 
     def _residual_converged(self) -> bool:
         rtol, atol = self.snes.getTolerances()[:2]
