@@ -22,24 +22,22 @@ def status_mib(field: str) -> float:
 
 
 def test_peak_rss_is_the_kernels_high_water_mark_and_sees_an_allocation():
-    # no garbage collection inside the measurement: in the whole suite (CI, 2026-12-17,
-    # beside a long run) the peak grew by 206 instead of 256 MiB; the likely cause is a
-    # collection, triggered by the allocation, freeing earlier tests' cycles, so that the
-    # resident set fell while the block grew it (not reproduced alone)
-    import gc
-    gc.collect()
-    gc.disable()
+    before = peak_rss_mib()
+    assert abs(before - status_mib("VmHWM")) < 1.0
+    # 256 MiB above the peak so far, in an anonymous mapping with every page touched: fresh
+    # pages, whatever the allocator holds. (A numpy array of that size came partly from
+    # freed heap memory that was still resident: in the whole suite the resident set grew
+    # by 205 MiB of 256, with no page reclaimed or split, /proc/vmstat; 2026-12-17.)
+    size = int(before - status_mib("VmRSS") + 256) * 2 ** 20
+    block = mmap.mmap(-1, size)
     try:
-        before = peak_rss_mib()
-        assert abs(before - status_mib("VmHWM")) < 1.0
-        # 256 MiB above the peak so far, touched (np.ones writes every page)
-        block = np.ones(int((before - status_mib("VmRSS") + 256) * 2 ** 17))
+        for i in range(0, size, 4096):
+            block[i] = 1
         after = peak_rss_mib()
     finally:
-        gc.enable()
+        block.close()
     assert abs(after - status_mib("VmHWM")) < 1.0
     assert after >= before + 255.0, (before, after)
-    del block
 
 
 def test_reset_starts_the_peak_afresh():
