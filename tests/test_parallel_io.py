@@ -132,26 +132,22 @@ def _rows(lm):
         {"free_strain": np.array([1e-3, 2e-3, -3e-4])}, {"load": 0.5, "dissipated": 1.25}
 
 
-def _written(kind_of_mesh, tmp_path):
+def _written(kind_of_mesh, tmp_path, run_state="{}"):
     """A checkpoint of `_rows` written on all ranks: (mesh, layout, counts, folder, rows)."""
     lm = mesh(kind_of_mesh)
     lay = NaturalLayout(lm)
     counts = serial_counts(lm)
     folder = MC.bcast(str(tmp_path), root=0)
     rows, extra, scalars = _rows(lm)
-    write_checkpoint(folder, lay, rows, extra, scalars, "{}", counts)
+    write_checkpoint(folder, lay, rows, extra, scalars, run_state, counts)
     return lm, lay, counts, folder, rows
 
 
 @pytest.mark.mpi
 @pytest.mark.parametrize("kind_of_mesh", ["quarter", "periodic"])
 def test_a_checkpoint_reads_back_the_rows_it_was_written_from(kind_of_mesh, tmp_path):
-    lm = mesh(kind_of_mesh)
-    lay = NaturalLayout(lm)
-    counts = serial_counts(lm)
-    folder = MC.bcast(str(tmp_path), root=0)
-    rows, extra, scalars = _rows(lm)
-    write_checkpoint(folder, lay, rows, extra, scalars, '{"version": 2}', counts)
+    lm, lay, counts, folder, rows = _written(kind_of_mesh, tmp_path, '{"version": 2}')
+    _, extra, scalars = _rows(lm)
     refs = {k: GATHER[KIND[k]](lm, v) for k, v in rows.items()}
 
     def on_disk():

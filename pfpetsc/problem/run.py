@@ -56,12 +56,10 @@ class Run:
         with stage("setup"):
             self.sim = sim = Simulation(self.params, self.comm)
         lp = self.params.loading
-        say = (lambda msg: print(f"  {msg}", flush=True)) \
-            if self.rank == 0 and self.verbosity > 1 else None
+        say = self._printer(2)
         # a failed step and its retry are worth a line at the default verbosity: a long
         # run that retries its crack step otherwise only shows it in the step's time
-        warn = (lambda msg: print(f"  {msg}", flush=True)) \
-            if self.rank == 0 and self.verbosity > 0 else None
+        warn = self._printer(1)
         self.controller = StepController(lp.initial_step, lp.min_step, lp.max_step)
         solver = self.params.solver
         self.path = EventControl(sim, lp.onset_tol, log=say, tau=lp.dissipation_step,
@@ -82,6 +80,12 @@ class Run:
                                       LOAD_COLUMNS[lp.path])
         self._ls_seen = {"shortened": 0, "extra_residuals": 0, "unresolved": 0}
         self._solves_seen = (0, 0)     # (u solves, macro passes) booked so far
+
+    def _printer(self, verbosity: int):
+        """A line printer on rank 0 from this verbosity on (None below it)."""
+        if self.rank == 0 and self.verbosity >= verbosity:
+            return lambda msg: print(f"  {msg}", flush=True)
+        return None
 
     def _resume(self) -> str:
         """Collective: the state of the checkpoint in out_dir; an error text if there is
