@@ -4,7 +4,7 @@ import pytest
 from petsc4py import PETSc
 
 from pfpetsc.fem.assembly import ElementScatter, add_element_matrices
-from pfpetsc.solvers.reuse import PreconditionerReuse
+from pfpetsc.solvers.reuse import PreconditionerReuse, keep
 from scenes import cell_problem, mesh_of, params
 
 
@@ -134,7 +134,7 @@ def test_reuse_policy_rebuilds_when_krylov_slows_down():
     finally:
         opts.delValue("-tst_ksp_type")
         opts.delValue("-tst_pc_rebuild_its")
-    assert pc.enabled and pc.P is not A
+    assert pc.enabled and pc.P is A          # no copy: PETSc keeps the preconditioner
     assert pc.update(A, 0)                  # nothing built yet
     assert not pc.update(A, 2)              # 2 iterations on the fresh one: the base
     assert not pc.update(A, 5)              # base + 3 is still fine
@@ -145,21 +145,45 @@ def test_reuse_policy_rebuilds_when_krylov_slows_down():
     pc.always = True
     assert pc.update(A, 1) and pc.update(A, 1)
     assert (pc.builds, pc.updates) == (5, 8)
-    # the copy P follows A only at a rebuild
-    A.setValue(0, 0, 10.0)
-    A.assemble()
-    pc.always = False
-    pc.update(A, 1)
-    assert pc.P.getValue(0, 0) == 1.0
-    pc.invalidate()
-    pc.update(A, 1)
-    assert pc.P.getValue(0, 0) == 10.0
     # preonly (or a negative threshold) disables reuse: P is A itself
     opts["tst2_ksp_type"] = "preonly"
     try:
         assert PreconditionerReuse(A, "tst2_").P is A
     finally:
         opts.delValue("-tst2_ksp_type")
+
+
+def test_kept_preconditioner_is_the_one_built_before_the_operator_changed():
+    """`keep`: a factor built from A, then A changed in place: kept, CG needs several
+    iterations on the old factor; rebuilt, one."""
+    n = 30
+    A = PETSc.Mat().createAIJ([n, n], nnz=3, comm=PETSc.COMM_SELF)
+    for i in range(n):
+        A.setValue(i, i, 4.0)
+        if i:
+            A.setValue(i, i - 1, -1.0)
+            A.setValue(i - 1, i, -1.0)
+    A.assemble()
+    ksp = PETSc.KSP().create(PETSc.COMM_SELF)
+    ksp.setType("cg")
+    ksp.getPC().setType("cholesky")
+    ksp.setTolerances(rtol=1e-12)
+    ksp.setOperators(A, A)
+    b, x = A.createVecs()
+    b.set(1.0)
+
+    def its():
+        x.zeroEntries()
+        ksp.solve(b, x)
+        assert ksp.getConvergedReason() > 0
+        return ksp.getIterationNumber()
+
+    assert its() == 1
+    A.shift(3.0)                       # in place, as an assembly does
+    keep(ksp.getPC(), rebuild=False)
+    assert its() > 1                   # on the factor of the old A
+    keep(ksp.getPC(), rebuild=True)
+    assert its() == 1
 
 
 def _solve_sequence(P, lm, always: bool):
@@ -210,6 +234,83 @@ def test_failure_on_a_stale_factor_is_retried_with_fresh_ones():
     P.x.zeroEntries()
     s.solve(P.x)
     assert _rel_diff(x_retry, P.x) < 1e-8
+
+
+@pytest.mark.mpi
+@pytest.mark.parametrize("ksp_type", ["cg", "preonly"])
+def test_tangent_solve_after_a_damage_change_solves_the_current_jacobian(ksp_type):
+    """tangent_solve keeps the last Newton step's preconditioner for CG and rebuilds it
+    for preonly (no Krylov method to make up for an old factor): either way y solves the
+    Jacobian at the new damage."""
+    P, lm = problem_with_options({"u_ksp_type": ksp_type})
+    s = P.solver
+    P.set_load(2e-3)
+    s.solve(P.x)                              # a factor of the undamaged Jacobian
+    _smooth_damage(P, lm, 0.9)
+    b, y = P.x.duplicate(), P.x.duplicate()
+    b.setArray(np.linspace(1.0, 2.0, b.getLocalSize()))
+    builds = s.pc.builds
+    s.tangent_solve(P.x, b, y)
+    J = P.A.duplicate()
+    P.jacobian(P.x, J)
+    r = b.duplicate()
+    J.mult(y, r)
+    r.axpy(-1.0, b)
+    # CG stops at the tangent's own tolerance (true residual); preonly is a direct solve
+    tol = s.tangent_rtol if ksp_type == "cg" else 1e-10
+    assert r.norm() <= tol * b.norm()
+    assert s.pc.builds == builds              # decided by PETSc's flag, not a rebuild count
+
+
+def test_snes_preconditioner_lag_keeps_or_rebuilds():
+    """capi.snes_set_lag_preconditioner from the Jacobian callback: -1 keeps the factor of
+    the first Jacobian (CG then needs several iterations per Newton step), -2 rebuilds it
+    at every one (1 iteration each)."""
+    from pfpetsc.solvers.capi import snes_set_lag_preconditioner
+    n = 30
+    A = PETSc.Mat().createAIJ([n, n], nnz=3, comm=PETSc.COMM_SELF)
+    A.setUp()
+
+    def residual(snes, x, f):
+        u = x.getArray(readonly=True)
+        r = 4.0 * u + u ** 3 - 1.0
+        r[1:] -= u[:-1]
+        r[:-1] -= u[1:]
+        f.setArray(r)
+
+    lag = {"value": -2}
+
+    def jacobian(snes, x, J, P):
+        u = x.getArray(readonly=True)
+        J.zeroEntries()
+        for i in range(n):
+            J.setValue(i, i, 4.0 + 3.0 * u[i] ** 2)
+            if i:
+                J.setValue(i, i - 1, -1.0)
+                J.setValue(i - 1, i, -1.0)
+        J.assemble()
+        snes_set_lag_preconditioner(snes, lag["value"])
+
+    snes = PETSc.SNES().create(PETSc.COMM_SELF)
+    snes.setFunction(residual, A.createVecLeft())
+    snes.setJacobian(jacobian, A, A)
+    snes.getKSP().setType("cg")
+    snes.getKSP().getPC().setType("cholesky")
+    snes.getKSP().setTolerances(rtol=1e-12)
+    snes.setTolerances(rtol=1e-12, atol=1e-14)
+    counts = {}
+    for value in (-2, -1, -2):
+        lag["value"] = value
+        x = A.createVecRight()
+        x.zeroEntries()
+        snes.solve(None, x)
+        assert snes.getConvergedReason() > 0
+        counts.setdefault(value, []).append(
+            (snes.getIterationNumber(), snes.getLinearSolveIterations()))
+    newton, linear = counts[-2][0]
+    assert linear == newton and counts[-2][1] == counts[-2][0]
+    newton, linear = counts[-1][0]
+    assert linear > 2 * newton
 
 
 def test_damage_default_options_pick_the_factor_only_where_it_pays():

@@ -6,7 +6,7 @@ from petsc4py import PETSc
 
 from .newton import REDUNDANT_MAX_RANKS, factor_options, forcing_term, use_switching
 from .petsc_opts import SolverError, get_real, reason_name, set_defaults
-from .reuse import REBUILD_ITS, PreconditionerReuse
+from .reuse import REBUILD_ITS, PreconditionerReuse, keep
 from .switching import SwitchingCholesky
 
 # TAO's reasons: PETSc.TAO.Reason up to petsc4py 3.18, PETSc.TAO.ConvergedReason later
@@ -82,6 +82,7 @@ class LinearDamageSolver:
         """Solve A x = b in place (x: the initial guess); A was re-assembled. `change` > 0:
         an intermediate damage update (the last damage change), to the forcing term."""
         fresh = self.pc.update(self.A, self.ksp.getIterationNumber())
+        keep(self.ksp.getPC(), fresh)   # after update: it may have swapped the PC in
         x.copy(self._x0)
         eta = forcing_term(self.forcing, change)
         if eta > 0.0:
@@ -109,7 +110,7 @@ class LinearDamageSolver:
         if r <= 0 and not fresh:
             self.stats["retries"] += 1    # the old preconditioner may be what failed
             self.pc.invalidate()
-            self.pc.update(self.A, 0)
+            keep(self.ksp.getPC(), self.pc.update(self.A, 0))
             self._x0.copy(x)
             r, its2 = self._solve(b, x)
             its += its2

@@ -9,7 +9,8 @@ from petsc4py import PETSc
 from .linesearch import EnergyLineSearch, ResidualProbe
 from .petsc_opts import (SolverError, get_bool, get_int, get_real, reason_name,
                          set_defaults, user_given)
-from .reuse import REBUILD_ITS, PreconditionerReuse
+from .capi import snes_set_lag_preconditioner
+from .reuse import REBUILD_ITS, PreconditionerReuse, keep
 from .switching import SwitchingCholesky
 
 # CG on a reused Cholesky factor below a limit of global dofs, CG + GAMG with the rigid-body
@@ -237,7 +238,10 @@ class NewtonSolver:
 
     def _jacobian(self, snes, x, J, P):
         self.problem.jacobian(x, J)
-        self.pc.update(J, snes.getKSP().getIterationNumber())
+        rebuild = self.pc.update(J, snes.getKSP().getIterationNumber())
+        # SNES sets the KSP's reuse flag after this callback, from its lag: -2 rebuilds
+        # once (then -1), -1 keeps the preconditioner built from an earlier J
+        snes_set_lag_preconditioner(snes, -2 if rebuild else -1)
         return True
 
     def solve(self, x: PETSc.Vec, change: float = 0.0) -> int:
@@ -296,11 +300,15 @@ class NewtonSolver:
         solve is (measured: rve-500's failure step stopped on DIVERGED_MAX_IT of a tangent
         solve on the factor of an earlier damage state)."""
         self.problem.jacobian(x, self.A)
+        pc = self.snes.getKSP().getPC()
+        # the preconditioner of the last Newton step, unless there is no Krylov method to
+        # make up for an old one (preonly: rebuilt from J(x))
+        keep(pc, rebuild=not self.pc.enabled)
         reason, its = self._tangent_ksp(b, y)
         if reason <= 0 and self.pc.enabled:
             self.stats["retries"] += 1
             self.pc.invalidate()
-            self.pc.update(self.A, its)            # P = J(x): rebuilt by the next solve
+            keep(pc, self.pc.update(self.A, its))   # rebuilt from J(x)
             reason, its = self._tangent_ksp(b, y)
         if reason <= 0:
             raise SolverError("displacement tangent (KSP u_)",

@@ -27,7 +27,7 @@ PACKAGES = ("cholmod", "mumps")
 class SwitchingCholesky:
     """Two factor PCs on the same operators, swapped into the KSP as needed (no Python
     callback per application: a PCPYTHON would also be destroyed by PETSc after the
-    interpreter at exit), and the listener of the PreconditionerReuse that owns P
+    interpreter at exit), and the listener of the PreconditionerReuse that decides rebuilds
     (`force`, `rebuilt`, `reused`, `renew`)."""
 
     def __init__(self, ksp: PETSc.KSP, prefix: str):

@@ -1,0 +1,39 @@
+"""PETSc C functions that petsc4py 3.18 does not wrap, called through ctypes on the
+libpetsc that petsc4py itself loaded (so on the same objects and options database)."""
+from __future__ import annotations
+
+import ctypes
+import ctypes.util
+import functools
+
+from petsc4py import PETSc
+
+
+@functools.lru_cache(maxsize=None)
+def _libpetsc() -> ctypes.CDLL:
+    # the very library petsc4py is linked to: a second copy would have its own state
+    with open("/proc/self/maps") as maps:
+        for line in maps:
+            path = line.split()[-1]
+            name = path.rsplit("/", 1)[-1]
+            if name.startswith("libpetsc") and ".so" in name:
+                return ctypes.CDLL(path)
+    found = ctypes.util.find_library("petsc_real") or ctypes.util.find_library("petsc")
+    if found is None:
+        raise RuntimeError("libpetsc not found among the loaded libraries")
+    return ctypes.CDLL(found)
+
+
+_INT = {4: ctypes.c_int32, 8: ctypes.c_int64}[PETSc.IntType(0).itemsize]
+
+
+def snes_set_lag_preconditioner(snes: PETSc.SNES, lag: int) -> None:
+    """SNESSetLagPreconditioner: -2 rebuilds the preconditioner at the next Jacobian and
+    then keeps it (lag -1), -1 keeps it, 1 rebuilds at every Jacobian (PETSc's default).
+    SNES applies it right after the user's Jacobian callback, which may set it."""
+    f = _libpetsc().SNESSetLagPreconditioner
+    f.argtypes = [ctypes.c_void_p, _INT]
+    f.restype = ctypes.c_int
+    err = f(ctypes.c_void_p(snes.handle), _INT(lag))
+    if err:
+        raise PETSc.Error(err)
