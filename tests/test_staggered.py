@@ -192,3 +192,36 @@ def test_a_failed_step_at_the_predicted_onset_is_not_retried_at_the_same_load():
     t, _ = st.advance(0.0)
     assert tried[0] == pytest.approx(8e-4 * 1.0005)      # pinned by the predictor
     assert t == pytest.approx(5e-4)                      # then the plain halved step
+
+
+def test_heartbeat_prints_a_long_solve_at_most_once_an_interval():
+    from pfpetsc.solvers.staggered import Heartbeat
+    now = [0.0]
+    lines = []
+    hb = Heartbeat(lines.append, interval=60.0, clock=lambda: now[0], load=lambda: 0.0164)
+    for it, t in [(1, 0.0), (2, 30.0), (3, 61.0), (4, 100.0), (5, 122.0)]:
+        now[0] = t
+        hb(it, 0.05)
+    assert lines == [
+        "still iterating at load 0.0164: 3 staggered iterations, last damage change 0.05, "
+        "1.0 min in this solve",
+        "still iterating at load 0.0164: 5 staggered iterations, last damage change 0.05, "
+        "2.0 min in this solve"]
+    now[0] = 500.0
+    hb(1, 0.1)                       # a new solve: its clock starts again
+    now[0] = 530.0
+    hb(2, 0.1)
+    assert len(lines) == 2
+
+
+@pytest.mark.mpi
+def test_the_staggered_loop_reports_every_damage_update_to_its_progress_callback():
+    P, D, _ = bar_problem("AT2", "history", "spectral")
+    S = AlternateMinimisation(P, D, tol=1e-7, max_it=200, acceleration="none", omega=1.0,
+                              depth=5)
+    seen = []
+    S.progress = lambda it, dd: seen.append((it, dd))
+    P.set_load(float(1.1 * EPS_PEAK_AT2))
+    st = S.solve()
+    assert [it for it, _ in seen] == list(range(1, st.damage_its + 1))
+    assert [dd for _, dd in seen] == st.dd

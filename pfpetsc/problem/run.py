@@ -22,6 +22,7 @@ from ..output.gather import serial_counts
 from ..output.natural import NaturalLayout
 from ..solvers import profiling
 from ..solvers.profiling import phase, stage
+from ..solvers.staggered import Heartbeat
 from ..solvers.event_control import EventControl
 from ..solvers.stepping import StepController, Stepper, StopRun
 from ..solvers.strain_control import StrainControl
@@ -33,6 +34,7 @@ from .state import RunState, StateError
 from .summary import build_summary, reset_peak_rss
 
 CHECKPOINT_DIR = "checkpoint"
+HEARTBEAT_S = 60.0   # a staggered solve longer than this prints a progress line this often
 
 
 class Run:
@@ -71,6 +73,8 @@ class Run:
             if lp.control == "dissipation" \
             else StrainControl(sim, lp.onset_refine, lp.onset_tol, log=say)
         self.stepper = Stepper(self.controller, self.path, sim.save, sim.restore, log=warn)
+        if warn is not None:
+            sim.stag.progress = Heartbeat(warn, HEARTBEAT_S, load=lambda: sim.disp.load)
         dofs = {k: sp.global_size for k, sp in sim.disp.spaces.items()}
         dofs.setdefault("damage", 0)
         self.mesh_summary = mesh_summary(sim.lm, dofs)

@@ -22,6 +22,7 @@ leaves them, see `_clip`).
 """
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -63,6 +64,9 @@ class AlternateMinimisation:
                              "overrelax, anderson")
         self.anderson = Anderson(depth, disp.comm.tompi4py()) \
             if acceleration == "anderson" else None
+        # told (iteration, damage change) after every damage update (a Heartbeat: long
+        # failure steps of large cells run for an hour without another line)
+        self.progress = None
 
     @classmethod
     def from_params(cls, disp, dmg, sp) -> "AlternateMinimisation":
@@ -125,6 +129,8 @@ class AlternateMinimisation:
                 dmg.x.setArray(mixed)
                 self._clip(mapped)
             st.dd.append(dd)
+            if self.progress is not None:
+                self.progress(it, dd)
             if stop is not None and stop():
                 st.stopped = True
                 break
@@ -183,3 +189,28 @@ class Anderson:
         reg = 1e-12 * max(float(np.trace(M)), 1e-300)
         gamma = np.linalg.solve(M + reg * np.eye(len(M)), rhs)
         return self.G[-1] - gamma @ dG
+
+
+class Heartbeat:
+    """A line at most every `interval` seconds of one staggered solve: its iterations so
+    far, the last damage change and the time in it (`say`: a line printer). Iteration 1
+    starts a new solve."""
+
+    def __init__(self, say, interval: float = 60.0, clock=None, load=None):
+        self.say = say
+        self.interval = float(interval)
+        self.clock = clock or time.monotonic
+        self.load = load          # () -> the load now, for the line (or None)
+        self.start = self.last = self.clock()
+
+    def __call__(self, it: int, dd: float) -> None:
+        now = self.clock()
+        if it == 1:
+            self.start = self.last = now
+            return
+        if now - self.last < self.interval:
+            return
+        self.last = now
+        at = f" at load {self.load():.6g}" if self.load is not None else ""
+        self.say(f"still iterating{at}: {it} staggered iterations, last damage change "
+                 f"{dd:.3g}, {(now - self.start) / 60.0:.1f} min in this solve")
