@@ -315,6 +315,28 @@ def test_a_fiber_whose_first_broken_point_shares_its_node_with_an_intact_one():
     assert f.onset_step == 1 and f.debond_angle_deg == 0.0 and f.debond_centre_deg == -90.0
 
 
+def test_a_long_staggered_solve_prints_progress_lines(tmp_path, capsys, monkeypatch):
+    """With the heartbeat's interval at 0 every damage update after a solve's first prints
+    a progress line at the default verbosity, none with -q."""
+    import pfpetsc.problem.run as run_mod
+    monkeypatch.setattr(run_mod, "HEARTBEAT_S", 0.0)
+    p = scene("loading.max_strain=0.004", "output.fields=false", "output.plots=false")
+    for verbosity, out_dir in ((1, "o1"), (0, "o0")):
+        assert _run_scene(p, tmp_path / out_dir, verbosity=verbosity) == 0
+        out = capsys.readouterr().out
+        if MPI.COMM_WORLD.Get_rank() != 0:
+            continue
+        lines = [ln for ln in out.splitlines() if "still iterating at load" in ln]
+        h = list(csv.DictReader(open(tmp_path / out_dir / "history.csv")))
+        if verbosity == 0:
+            assert lines == [], out
+        else:
+            assert lines, out
+            assert all("staggered iterations, last damage change" in ln for ln in lines)
+            # no more than one per damage update beyond each solve's first
+            assert len(lines) <= sum(int(r["damage_its"]) for r in h)
+
+
 def test_a_failed_step_is_retried_and_says_so(tmp_path, capsys, monkeypatch):
     """A step whose solve fails (here the third, once) is retried from the saved state with
     half the increment; at the default verbosity the run prints one line naming the load,
