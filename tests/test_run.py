@@ -4,6 +4,7 @@ report)."""
 import csv
 import json
 import os
+import re
 
 import numpy as np
 import pytest
@@ -316,8 +317,8 @@ def test_a_fiber_whose_first_broken_point_shares_its_node_with_an_intact_one():
 
 
 def test_a_long_staggered_solve_prints_progress_lines(tmp_path, capsys, monkeypatch):
-    """With the heartbeat's interval at 0 every damage update after a solve's first prints
-    a progress line at the default verbosity, none with -q."""
+    """With the heartbeat's interval at 0 every damage update prints a progress line at the
+    default verbosity, none with -q."""
     import pfpetsc.problem.run as run_mod
     monkeypatch.setattr(run_mod, "HEARTBEAT_S", 0.0)
     p = scene("loading.max_strain=0.004", "output.fields=false", "output.plots=false")
@@ -327,14 +328,15 @@ def test_a_long_staggered_solve_prints_progress_lines(tmp_path, capsys, monkeypa
         if MPI.COMM_WORLD.Get_rank() != 0:
             continue
         lines = [ln for ln in out.splitlines() if "still iterating at load" in ln]
-        h = list(csv.DictReader(open(tmp_path / out_dir / "history.csv")))
         if verbosity == 0:
             assert lines == [], out
         else:
-            assert lines, out
-            assert all("staggered iterations, last damage change" in ln for ln in lines)
-            # no more than one per damage update beyond each solve's first
-            assert len(lines) <= sum(int(r["damage_its"]) for r in h)
+            # at least one per accepted step's damage updates (solves of event location
+            # and retries come on top)
+            h = list(csv.DictReader(open(tmp_path / out_dir / "history.csv")))
+            assert len(lines) >= sum(int(r["damage_its"]) for r in h), out
+            assert all(re.search(r"\d+ staggered iterations?, last damage change", ln)
+                       for ln in lines), out
 
 
 def test_a_failed_step_is_retried_and_says_so(tmp_path, capsys, monkeypatch):

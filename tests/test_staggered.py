@@ -199,7 +199,7 @@ def test_heartbeat_prints_a_long_solve_at_most_once_an_interval():
     now = [0.0]
     lines = []
     hb = Heartbeat(lines.append, interval=60.0, clock=lambda: now[0], load=lambda: 0.0164)
-    for it, t in [(1, 0.0), (2, 30.0), (3, 61.0), (4, 100.0), (5, 122.0)]:
+    for it, t in [(0, 0.0), (1, 20.0), (2, 30.0), (3, 61.0), (4, 100.0), (5, 122.0)]:
         now[0] = t
         hb(it, 0.05)
     assert lines == [
@@ -208,10 +208,14 @@ def test_heartbeat_prints_a_long_solve_at_most_once_an_interval():
         "still iterating at load 0.0164: 5 staggered iterations, last damage change 0.05, "
         "2.0 min in this solve"]
     now[0] = 500.0
-    hb(1, 0.1)                       # a new solve: its clock starts again
+    hb(0, float("inf"))              # a new solve: its clock starts again
     now[0] = 530.0
-    hb(2, 0.1)
+    hb(1, 0.1)
     assert len(lines) == 2
+    now[0] = 561.0
+    hb(2, 0.1)
+    assert lines[-1].endswith("2 staggered iterations, last damage change 0.1, "
+                              "1.0 min in this solve")
 
 
 @pytest.mark.mpi
@@ -223,5 +227,5 @@ def test_the_staggered_loop_reports_every_damage_update_to_its_progress_callback
     S.progress = lambda it, dd: seen.append((it, dd))
     P.set_load(float(1.1 * EPS_PEAK_AT2))
     st = S.solve()
-    assert [it for it, _ in seen] == list(range(1, st.damage_its + 1))
-    assert [dd for _, dd in seen] == st.dd
+    assert [it for it, _ in seen] == list(range(0, st.damage_its + 1))
+    assert seen[0][1] == float("inf") and [dd for _, dd in seen[1:]] == st.dd

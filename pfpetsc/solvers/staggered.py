@@ -64,8 +64,9 @@ class AlternateMinimisation:
                              "overrelax, anderson")
         self.anderson = Anderson(depth, disp.comm.tompi4py()) \
             if acceleration == "anderson" else None
-        # told (iteration, damage change) after every damage update (a Heartbeat: long
-        # failure steps of large cells run for an hour without another line)
+        # told (0, inf) when a solve starts and (iteration, damage change) after every
+        # damage update (a Heartbeat: long failure steps of large cells run for an hour
+        # without another line)
         self.progress = None
 
     @classmethod
@@ -85,6 +86,8 @@ class AlternateMinimisation:
         dd = float("inf")
         if self.anderson is not None:
             self.anderson.reset()
+        if self.progress is not None:
+            self.progress(0, float("inf"))
         for it in range(1, self.max_it + 1):
             # the damage change an intermediate solve is loosened by (newton.FORCING); the
             # first of a step, before any damage update, at the one the loop converges at
@@ -193,7 +196,7 @@ class Anderson:
 
 class Heartbeat:
     """A line at most every `interval` seconds of one staggered solve: its iterations so
-    far, the last damage change and the time in it (`say`: a line printer). Iteration 1
+    far, the last damage change and the time in it (`say`: a line printer). Iteration 0
     starts a new solve."""
 
     def __init__(self, say, interval: float = 60.0, clock=None, load=None):
@@ -205,12 +208,13 @@ class Heartbeat:
 
     def __call__(self, it: int, dd: float) -> None:
         now = self.clock()
-        if it == 1:
+        if it == 0:
             self.start = self.last = now
             return
         if now - self.last < self.interval:
             return
         self.last = now
         at = f" at load {self.load():.6g}" if self.load is not None else ""
-        self.say(f"still iterating{at}: {it} staggered iterations, last damage change "
-                 f"{dd:.3g}, {(now - self.start) / 60.0:.1f} min in this solve")
+        its = f"{it} staggered iteration{'' if it == 1 else 's'}"
+        self.say(f"still iterating{at}: {its}, last damage change {dd:.3g}, "
+                 f"{(now - self.start) / 60.0:.1f} min in this solve")
