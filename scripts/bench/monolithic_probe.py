@@ -265,6 +265,14 @@ def main(argv) -> int:
               "loading.initial_step)", file=sys.stderr)
         return 2
     nsteps = int(round(params.loading.max_strain / inc))
+    try:
+        return _probe(a, sim, inc, nsteps)
+    except RuntimeError as e:      # a failed coupled solve or staggered loop: said once
+        print(f"monolithic_probe: {e}", file=sys.stderr)
+        return 1
+
+
+def _probe(a, sim, inc: float, nsteps: int) -> int:
     cs = Coupled(sim)
     newton = Newton(cs)
     disp = sim.disp
