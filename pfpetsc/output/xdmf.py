@@ -55,6 +55,7 @@ import numpy as np
 
 from petsc4py import PETSc
 
+from . import xdmf_xml as xx
 from .gather import serial_counts
 from .natural import NaturalLayout
 
@@ -65,92 +66,8 @@ class OutputError(RuntimeError):
     """Writing the output files failed (raised on every rank)."""
 
 
-# ------------------------------------------------------------------------ small helpers
+# field and group names written into HDF5 paths and XDMF attributes
 _NAME_OK = re.compile(r"^[A-Za-z0-9_.+\-]+$")
-
-
-def _number_type(dtype) -> tuple[str, str]:
-    dt = np.dtype(dtype)
-    if dt.kind == "f":
-        return "Float", str(dt.itemsize)
-    if dt.kind == "i":
-        return "Int", str(dt.itemsize)
-    if dt.kind == "u":
-        return "UInt", str(dt.itemsize)
-    raise TypeError(f"cannot write arrays of dtype {dt} to XDMF")
-
-
-def _attribute_kind(shape) -> str:
-    """XDMF AttributeType of a stored dataset's shape (2-vectors are stored padded to 3)."""
-    if len(shape) == 1 or shape[1] == 1:
-        return "Scalar"
-    return {3: "Vector", 6: "Tensor6", 9: "Tensor"}.get(int(shape[1]), "Matrix")
-
-
-def _data_item(parent, h5name: str, path: str, shape, dtype) -> ET.Element:
-    nt, prec = _number_type(dtype)
-    di = ET.SubElement(parent, "DataItem", Dimensions=" ".join(str(int(s)) for s in shape),
-                       NumberType=nt, Precision=prec, Format="HDF")
-    di.text = f"{h5name}:{path}"
-    return di
-
-
-def _attribute(grid, name: str, kind: str, center: str, h5name: str, path: str,
-               shape, dtype) -> None:
-    at = ET.SubElement(grid, "Attribute", Name=name, AttributeType=kind, Center=center)
-    _data_item(at, h5name, path, shape, dtype)
-
-
-def _geometry(grid, h5name: str, n_points: int) -> None:
-    geo = ET.SubElement(grid, "Geometry", GeometryType="XY")
-    _data_item(geo, h5name, "/mesh/geometry", (n_points, 2), np.float64)
-
-
-def _bulk_grid(parent, h5name: str, n_points: int, n_tri: int) -> ET.Element:
-    grid = ET.SubElement(parent, "Grid", Name="mesh", GridType="Uniform")
-    top = ET.SubElement(grid, "Topology", TopologyType="Triangle",
-                        NumberOfElements=str(n_tri), NodesPerElement="3")
-    _data_item(top, h5name, "/mesh/topology", (n_tri, 3), np.int64)
-    _geometry(grid, h5name, n_points)
-    return grid
-
-
-def _interface_grid(parent, h5name: str, n_points: int, n_seg: int) -> ET.Element:
-    grid = ET.SubElement(parent, "Grid", Name="interface", GridType="Uniform")
-    top = ET.SubElement(grid, "Topology", TopologyType="Polyline",
-                        NumberOfElements=str(n_seg), NodesPerElement="2")
-    _data_item(top, h5name, "/interface/topology", (n_seg, 2), np.int64)
-    _geometry(grid, h5name, n_points)
-    return grid
-
-
-def _mesh_attributes(grid, h5name: str, n_tri: int, skip=()) -> None:
-    for name in ("material", "region"):
-        if name not in skip:
-            _attribute(grid, name, "Scalar", "Cell", h5name, f"/mesh/{name}", (n_tri,),
-                       np.int64)
-
-
-def _interface_attributes(grid, h5name: str, n_seg: int, skip=()) -> None:
-    if "fiber" not in skip:
-        _attribute(grid, "fiber", "Scalar", "Cell", h5name, "/interface/fiber", (n_seg,),
-                   np.int64)
-
-
-def _new_document():
-    root = ET.Element("Xdmf", Version="3.0")
-    return root, ET.SubElement(root, "Domain")
-
-
-def _write_xml(path: str, root: ET.Element) -> None:
-    """Write atomically: readers never see a half-written file."""
-    ET.indent(root)
-    tmp = f"{path}.tmp{os.getpid()}"
-    with open(tmp, "wb") as f:
-        f.write(b'<?xml version="1.0" encoding="utf-8"?>\n')
-        f.write(ET.tostring(root, encoding="utf-8"))
-        f.write(b"\n")
-    os.replace(tmp, path)
 
 
 def _run_on_root(comm, fn):
@@ -218,15 +135,15 @@ def write_mesh(lm, path_prefix) -> dict:
         n_points = len(sm.points)
         with h5py.File(h5_path, "w") as h5:
             _write_mesh_datasets(h5, sm, lm.materials, lm.fibers)
-        root, domain = _new_document()
-        grid = _bulk_grid(domain, h5name, n_points, n_tri)
-        _mesh_attributes(grid, h5name, n_tri)
-        _write_xml(xdmf_path, root)
+        root, domain = xx.new_document()
+        grid = xx.bulk_grid(domain, h5name, n_points, n_tri)
+        xx.mesh_attributes(grid, h5name, n_tri)
+        xx.write_xml(xdmf_path, root)
         if n_seg:
-            root, domain = _new_document()
-            grid = _interface_grid(domain, h5name, n_points, n_seg)
-            _interface_attributes(grid, h5name, n_seg)
-            _write_xml(iface_path, root)
+            root, domain = xx.new_document()
+            grid = xx.interface_grid(domain, h5name, n_points, n_seg)
+            xx.interface_attributes(grid, h5name, n_seg)
+            xx.write_xml(iface_path, root)
 
     _run_on_root(lm.comm, work)
     return {"h5": h5_path, "xdmf": xdmf_path, "interface_xdmf": iface_path if n_seg else None}
@@ -302,7 +219,7 @@ class FieldWriter:
                 fields = {}
                 for kind in ("vertex", "cell", "interface"):
                     sub = grp.get(kind, {})
-                    fields[kind] = [(name, _attribute_kind(sub[name].shape), sub[name].shape,
+                    fields[kind] = [(name, xx.attribute_kind(sub[name].shape), sub[name].shape,
                                      sub[name].dtype.str) for name in sorted(sub)]
                 self._steps.append({"time": float(grp.attrs["time"]), "fields": fields})
         self._write_xdmf()
@@ -381,7 +298,7 @@ class FieldWriter:
                     grp.attrs[k] = v
             self._steps.append({
                 "time": float(time),
-                "fields": {kind: [(name, _attribute_kind(shape), shape,
+                "fields": {kind: [(name, xx.attribute_kind(shape), shape,
                                    np.dtype(np.float64).str)
                                   for name, shape in sorted(fields.items())]
                            for kind, fields in shapes.items()}})
@@ -509,32 +426,32 @@ class FieldWriter:
     def _write_xdmf(self) -> None:
         """Rank 0: rebuild the (small) XML of both collections from the step list."""
         h5name, N, M, K = self._h5name, self.n_points, self.n_tri, self.n_seg
-        root, domain = _new_document()
+        root, domain = xx.new_document()
         coll = ET.SubElement(domain, "Grid", Name="fields", GridType="Collection",
                              CollectionType="Temporal")
         for i, st in enumerate(self._steps):
-            grid = _bulk_grid(coll, h5name, N, M)
+            grid = xx.bulk_grid(coll, h5name, N, M)
             ET.SubElement(grid, "Time", Value=repr(st["time"]))
             for kind, center in (("vertex", "Node"), ("cell", "Cell")):
                 for name, akind, shape, dt in st["fields"][kind]:
-                    _attribute(grid, name, akind, center, h5name, f"/steps/{i}/{kind}/{name}",
+                    xx.attribute(grid, name, akind, center, h5name, f"/steps/{i}/{kind}/{name}",
                                shape, dt)
-            _mesh_attributes(grid, h5name, M, skip={n for n, *_ in st["fields"]["cell"]})
-        _write_xml(self.xdmf_path, root)
+            xx.mesh_attributes(grid, h5name, M, skip={n for n, *_ in st["fields"]["cell"]})
+        xx.write_xml(self.xdmf_path, root)
         if not self.has_interface:
             return
-        root, domain = _new_document()
+        root, domain = xx.new_document()
         coll = ET.SubElement(domain, "Grid", Name="interface_fields", GridType="Collection",
                              CollectionType="Temporal")
         for i, st in enumerate(self._steps):
-            grid = _interface_grid(coll, h5name, N, K)
+            grid = xx.interface_grid(coll, h5name, N, K)
             ET.SubElement(grid, "Time", Value=repr(st["time"]))
             for name, akind, shape, dt in st["fields"]["vertex"]:
-                _attribute(grid, name, akind, "Node", h5name, f"/steps/{i}/vertex/{name}",
+                xx.attribute(grid, name, akind, "Node", h5name, f"/steps/{i}/vertex/{name}",
                            shape, dt)
             for name, akind, shape, dt in st["fields"]["interface"]:
-                _attribute(grid, name, akind, "Cell", h5name, f"/steps/{i}/interface/{name}",
+                xx.attribute(grid, name, akind, "Cell", h5name, f"/steps/{i}/interface/{name}",
                            shape, dt)
-            _interface_attributes(grid, h5name, K,
+            xx.interface_attributes(grid, h5name, K,
                                   skip={n for n, *_ in st["fields"]["interface"]})
-        _write_xml(self.interface_path, root)
+        xx.write_xml(self.interface_path, root)

@@ -27,13 +27,18 @@ def _libpetsc() -> ctypes.CDLL:
 _INT = {4: ctypes.c_int32, 8: ctypes.c_int64}[PETSc.IntType(0).itemsize]
 
 
+@functools.lru_cache(maxsize=None)
+def _snes_set_lag_preconditioner():
+    f = _libpetsc().SNESSetLagPreconditioner
+    f.argtypes = [ctypes.c_void_p, _INT]
+    f.restype = ctypes.c_int
+    return f
+
+
 def snes_set_lag_preconditioner(snes: PETSc.SNES, lag: int) -> None:
     """SNESSetLagPreconditioner: -2 rebuilds the preconditioner at the next Jacobian and
     then keeps it (lag -1), -1 keeps it, 1 rebuilds at every Jacobian (PETSc's default).
     SNES applies it right after the user's Jacobian callback, which may set it."""
-    f = _libpetsc().SNESSetLagPreconditioner
-    f.argtypes = [ctypes.c_void_p, _INT]
-    f.restype = ctypes.c_int
-    err = f(ctypes.c_void_p(snes.handle), _INT(lag))
+    err = _snes_set_lag_preconditioner()(ctypes.c_void_p(snes.handle), _INT(lag))
     if err:
         raise PETSc.Error(err)
