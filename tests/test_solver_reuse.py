@@ -388,14 +388,20 @@ def test_displacement_default_solver_per_size_and_rank_count():
     assert default_options(1000, 1e-9, 1, energy_linesearch=False)["snes_linesearch_type"] == "bt"
 
 
-def test_direct_limit_is_what_fits_in_half_the_memory_never_below_one_million():
-    from pfpetsc.solvers.newton import (DIRECT_KIB_PER_DOF, DIRECT_LIMIT, default_options,
-                                        direct_limit, physical_memory)
+def test_direct_limit_is_what_fits_in_the_memory_share_never_below_one_million():
+    from pfpetsc.solvers.newton import (DIRECT_KIB_FACTOR, DIRECT_KIB_RUN, DIRECT_LIMIT,
+                                        DIRECT_MEMORY_SHARE, default_options, direct_limit,
+                                        physical_memory)
     from pfpetsc.solvers.own_options import check
     gib = 2 ** 30
-    per_factor = 0.5 * 64 * gib / (DIRECT_KIB_PER_DOF * 1024)     # 5.6M dofs on 64 GiB
-    assert direct_limit(1, 64 * gib) == int(per_factor / 2)       # two factors on 1 rank
-    assert direct_limit(2, 64 * gib) == int(per_factor / 2)       # one on each of 2 ranks
+    share = DIRECT_MEMORY_SHARE * 64 * gib / 1024                 # KiB on a 64 GiB node
+    assert direct_limit(1, 64 * gib) == int(share / DIRECT_KIB_RUN)      # one factor set
+    # on 2 ranks each rank holds a whole factor set: one more than on 1 rank
+    assert direct_limit(2, 64 * gib) == int(share / (DIRECT_KIB_RUN + DIRECT_KIB_FACTOR))
+    assert direct_limit(2, 64 * gib) < direct_limit(1, 64 * gib)
+    # the measured job of 2.62M u-dofs on one factor set (11.8 GiB) gets the factor on
+    # 23.5 GiB, the memory of the machine it was measured on
+    assert direct_limit(1, int(23.5 * gib)) > 2_620_000
     assert direct_limit(1, 4 * gib) == DIRECT_LIMIT               # a small node: 1M
     assert direct_limit(1, 0) == DIRECT_LIMIT                     # memory unknown
     assert direct_limit(3, 10 ** 6 * gib) == DIRECT_LIMIT         # MUMPS: not measured

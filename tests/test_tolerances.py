@@ -153,6 +153,37 @@ def _run(params, out):
     return run
 
 
+def test_switching_factor_only_up_to_its_size_cap():
+    """One rank, the default CHOLMOD factor: the switching factor up to SWITCH_MAX_DOFS
+    rows, one CHOLMOD factor above (its second factor would double the memory where it was
+    not measured to win); -<prefix>pc_switch decides at any size; never on 2 ranks, nor
+    without reuse or with a preconditioner the user chose."""
+    from petsc4py import PETSc
+    from pfpetsc.solvers.newton import use_switching
+    from pfpetsc.solvers.switching import SWITCH_MAX_DOFS
+    from pfpetsc.solvers.petsc_opts import set_defaults
+    db = PETSc.Options()
+    pre = "swcap_"
+    # the solver's defaults, not the user's choice
+    set_defaults(pre, {"pc_type": "cholesky", "pc_factor_mat_solver_type": "cholmod"})
+    try:
+        assert use_switching(pre, 1, True, SWITCH_MAX_DOFS)
+        assert not use_switching(pre, 1, True, SWITCH_MAX_DOFS + 1)
+        assert not use_switching(pre, 2, True, 1000)
+        assert not use_switching(pre, 1, False, 1000)
+        db[pre + "pc_switch"] = "true"
+        assert use_switching(pre, 1, True, 10 * SWITCH_MAX_DOFS)
+        db[pre + "pc_switch"] = "false"
+        assert not use_switching(pre, 1, True, 1000)
+        db.delValue(pre + "pc_switch")
+        db[pre + "pc_factor_mat_solver_type"] = "mumps"      # the user's choice
+        assert not use_switching(pre, 1, True, 1000)
+    finally:
+        set_defaults(pre, {})
+        for k in ("pc_type", "pc_factor_mat_solver_type", "pc_switch"):
+            db.delValue(pre + k)
+
+
 def test_switching_factor_gives_the_plain_factor_results(plate_msh, tmp_path, monkeypatch):
     """Through the plate's crack step (1 rank), for the u- and (on a factor here) the
     d-solve: MUMPS refactoring takes over while factors live short and CHOLMOD comes back;

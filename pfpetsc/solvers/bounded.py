@@ -63,7 +63,7 @@ class LinearDamageSolver:
         self.ksp.setInitialGuessNonzero(self.pc.enabled)
         # as for the u-solve: MUMPS refactoring while the history changes fast
         self.switching = None
-        if use_switching(prefix, A.getComm().getSize(), self.pc.enabled):
+        if use_switching(prefix, A.getComm().getSize(), self.pc.enabled, A.getSize()[0]):
             self.switching = SwitchingCholesky(self.ksp, prefix)
             self.pc.listener = self.switching
         self._x0 = A.createVecLeft()

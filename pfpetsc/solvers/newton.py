@@ -11,26 +11,31 @@ from .petsc_opts import (SolverError, get_bool, get_int, get_real, reason_name,
                          set_defaults, user_given)
 from .capi import snes_set_lag_preconditioner
 from .reuse import REBUILD_ITS, PreconditionerReuse, keep
-from .switching import SwitchingCholesky
+from .switching import SWITCH_MAX_DOFS, SwitchingCholesky
 
 # CG on a reused Cholesky factor below a limit of global dofs, CG + GAMG with the rigid-body
 # near-null space above. The factor is far faster: at 1.15M u-dofs (the 1500-fiber RVE, 1
 # rank, alone on this machine, 2026-12-17, docs/bench/iterations.md) one CG iteration on it
 # took 0.29 s against 27-53 s for one AMG solve when intact (set-up + 32-119 iterations of
 # GAMG, GAMG with threshold 0.05, BoomerAMG). Only its memory (n log n in 2D) limits it.
-# The limit is therefore the size whose factor path fits in DIRECT_MEMORY_SHARE of the
-# memory this job may use (the node's, or its cgroup limit under SLURM; the smallest over
-# the ranks) at DIRECT_KIB_PER_DOF per u-dof for each factor held whole: one per rank on 2
-# ranks (PCREDUNDANT), two on 1 rank (the switching CHOLMOD/MUMPS factor keeps both).
-# Measured: 3.4 KiB per u-dof per rank for all of rve-500 (383k u-dofs, 2 ranks, 2.63 GiB
-# in all), 4.4-4.9 KiB per cell at 400k cells on 1 rank; 6 allows for the n log n growth.
+# The limit is therefore the size whose whole job on the factor path fits in
+# DIRECT_MEMORY_SHARE of the memory it may use (the node's, or its cgroup limit under
+# SLURM; the smallest over the ranks), counted per u-dof: DIRECT_KIB_RUN for everything
+# with one whole factor set (u and d), plus DIRECT_KIB_FACTOR for each further whole set
+# (on 2 ranks each rank holds one, PCREDUNDANT). Measured on the same-problem plate, 1
+# rank, 2026-12-17 (docs/solvers.md, "The direct limit"): at 2.62M u-dofs the whole run on
+# one CHOLMOD factor each for u and d peaked at 4.6 KiB per u-dof; the u factor alone takes
+# 1.38 KiB per row (1.16 at 264k, 1.25 at 656k: the n log n growth), the d factor 0.80
+# per d-row (half a d-row per u-dof), MUMPS's 2-6 % more. The constants round these up.
 # It is never below DIRECT_LIMIT (1M, the former fixed limit), and on more than
 # REDUNDANT_MAX_RANKS ranks (MUMPS's distributed factor, not measured here) it is
-# DIRECT_LIMIT. On this machine (23.5 GiB) both 1 and 2 ranks get 1.03M. `-u_direct_limit
-# N` sets it (0: always AMG).
+# DIRECT_LIMIT. On this machine (23.5 GiB) 1 rank gets 2.96M, 2 ranks 2.11M. A second
+# factor set on 1 rank, the switching factor's, is used only up to SWITCH_MAX_DOFS
+# (switching.py), far below the limit. `-u_direct_limit N` sets it (0: always AMG).
 DIRECT_LIMIT = 1_000_000
-DIRECT_KIB_PER_DOF = 6.0
-DIRECT_MEMORY_SHARE = 0.5
+DIRECT_KIB_RUN = 5.0
+DIRECT_KIB_FACTOR = 2.0
+DIRECT_MEMORY_SHARE = 0.6
 _CGROUP_LIMITS = ("/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory/memory.limit_in_bytes")
 
 
@@ -57,9 +62,8 @@ def direct_limit(nranks: int, memory_bytes: int | None = None) -> int:
     if nranks > REDUNDANT_MAX_RANKS:
         return DIRECT_LIMIT
     mem = physical_memory() if memory_bytes is None else memory_bytes
-    factors = 2 if nranks == 1 else nranks
-    by_memory = int(DIRECT_MEMORY_SHARE * mem / (factors * DIRECT_KIB_PER_DOF * 1024))
-    return max(DIRECT_LIMIT, by_memory)
+    kib = DIRECT_KIB_RUN + (nranks - 1) * DIRECT_KIB_FACTOR
+    return max(DIRECT_LIMIT, int(DIRECT_MEMORY_SHARE * mem / (kib * 1024)))
 
 # Up to this many ranks every rank holds the whole factor (PCREDUNDANT, CHOLMOD) instead of
 # MUMPS's distributed one: with the factor reused the u-solve is mostly triangular solves,
@@ -160,11 +164,13 @@ def scaled_atol(scale: float, rel: float = ATOL_REL) -> float:
     return max(rel * scale, ROUNDOFF * scale, 1e-300)
 
 
-def use_switching(prefix: str, nranks: int, reuse: bool) -> bool:
+def use_switching(prefix: str, nranks: int, reuse: bool, nglobal: int) -> bool:
     """The switching CHOLMOD/MUMPS factor (switching.py) replaces the default one-rank
-    CHOLMOD factor unless the user chose the preconditioner or `-<prefix>pc_switch false`."""
+    CHOLMOD factor of an operator of `nglobal` rows up to SWITCH_MAX_DOFS, unless the user
+    chose the preconditioner; `-<prefix>pc_switch true|false` decides at any size."""
     opts = PETSc.Options(prefix)
-    return (nranks == 1 and reuse and get_bool(prefix, "pc_switch", True)
+    return (nranks == 1 and reuse
+            and get_bool(prefix, "pc_switch", nglobal <= SWITCH_MAX_DOFS)
             and opts.getString("pc_type", "") == "cholesky"
             and opts.getString("pc_factor_mat_solver_type", "") == "cholmod"
             and not user_given(prefix, "pc_type")
@@ -222,7 +228,7 @@ class NewtonSolver:
             snes.setLineSearchPreCheck(self.linesearch)
         snes.setFromOptions()
         self.switching = None
-        if use_switching(prefix, A.getComm().getSize(), self.pc.enabled):
+        if use_switching(prefix, A.getComm().getSize(), self.pc.enabled, A.getSize()[0]):
             self.switching = SwitchingCholesky(snes.getKSP(), prefix)
             self.pc.listener = self.switching
         snes.setConvergenceHistory(reset=True)  # its first entry: the initial residual norm

@@ -9,7 +9,10 @@ SuperLU and PETSc's own Cholesky, on one matrix written by a pfpetsc run
     OMP_NUM_THREADS=1 .venv/bin/python scripts/bench/factor_choice.py /tmp/A100.bin
 
 Each time is the minimum of --reps (refactorization: the numeric phase alone, after the
-symbolic one; solve: KSPSolve with preonly, one right-hand side).
+symbolic one; solve: KSPSolve with preonly, one right-hand side). Each line also gives the
+process's resident set (VmRSS) before the first factorization and after the solves, and
+its high-water mark (VmHWM), in MiB: run one candidate per process (`--only NAME`) for the
+memory of that factor alone (docs/solvers.md, the direct limit).
 """
 import argparse
 import time
@@ -29,6 +32,20 @@ CANDIDATES = {
     "superlu": ("lu", "superlu", {}),
     "petsc-nd": ("cholesky", "petsc", {"pc_factor_mat_ordering_type": "nd"}),
 }
+
+
+def memory_mib() -> dict:
+    """VmRSS and VmHWM of this process in MiB (Linux; empty elsewhere)."""
+    out = {}
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith(("VmRSS", "VmHWM")):
+                    k, v = line.split(":")
+                    out[k] = int(v.split()[0]) / 1024
+    except OSError:
+        pass
+    return out
 
 
 def main():
@@ -57,6 +74,7 @@ def main():
         pc.setType(pc_type)
         pc.setFactorSolverType(solver)
         ksp.setFromOptions()
+        before = memory_mib()
         t = time.perf_counter()
         ksp.setUp()
         first = time.perf_counter() - t
@@ -77,6 +95,12 @@ def main():
         r.axpy(-1.0, b)
         print(f"{name:22s} symbolic+numeric {first:7.3f} s  numeric {min(num):7.3f} s  "
               f"solve {1e3 * min(sol):7.2f} ms  |r|/|b| {r.norm() / b.norm():.1e}", flush=True)
+        after = memory_mib()
+        if before and after:
+            print(f"{'':22s} RSS {before['VmRSS']:.0f} -> {after['VmRSS']:.0f} MiB "
+                  f"(+{after['VmRSS'] - before['VmRSS']:.0f}), HWM {after['VmHWM']:.0f} MiB, "
+                  f"{1024 * (after['VmHWM'] - before['VmRSS']) / n:.2f} KiB per row above the "
+                  f"matrix", flush=True)
         for k in extra:
             opts.delValue((prefix if k.startswith("pc_") else "") + k)
         ksp.destroy()
