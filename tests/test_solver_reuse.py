@@ -266,7 +266,7 @@ def test_snes_preconditioner_lag_keeps_or_rebuilds():
     """capi.snes_set_lag_preconditioner from the Jacobian callback: -1 keeps the factor of
     the first Jacobian (CG then needs several iterations per Newton step), -2 rebuilds it
     at every one (1 iteration each)."""
-    from pfpetsc.solvers.capi import snes_set_lag_preconditioner
+    from pfpetsc.capi import snes_set_lag_preconditioner
     n = 30
     A = PETSc.Mat().createAIJ([n, n], nnz=3, comm=PETSc.COMM_SELF)
     A.setUp()

@@ -9,7 +9,7 @@ from petsc4py import PETSc
 from .linesearch import EnergyLineSearch, ResidualProbe
 from .petsc_opts import (SolverError, get_bool, get_int, get_real, reason_name,
                          set_defaults, user_given)
-from .capi import snes_set_lag_preconditioner
+from ..capi import snes_set_lag_preconditioner
 from .reuse import REBUILD_ITS, PreconditionerReuse, keep
 from .switching import SWITCH_MAX_DOFS, SwitchingCholesky
 
