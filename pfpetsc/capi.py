@@ -2,10 +2,12 @@
 libpetsc that petsc4py itself loaded (so on the same objects and options database)."""
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import ctypes.util
 import functools
 
+import numpy as np
 from petsc4py import PETSc
 
 
@@ -42,3 +44,33 @@ def snes_set_lag_preconditioner(snes: PETSc.SNES, lag: int) -> None:
     err = _snes_set_lag_preconditioner()(ctypes.c_void_p(snes.handle), _INT(lag))
     if err:
         raise PETSc.Error(err)
+
+
+@functools.lru_cache(maxsize=None)
+def _seqaij_array():
+    lib = _libpetsc()
+    fns = []
+    for name in ("MatSeqAIJGetArray", "MatSeqAIJRestoreArray"):
+        f = getattr(lib, name)
+        f.argtypes = [ctypes.c_void_p, ctypes.POINTER(ctypes.c_void_p)]
+        f.restype = ctypes.c_int
+        fns.append(f)
+    return fns
+
+
+@contextlib.contextmanager
+def seqaij_values(A: PETSc.Mat, nnz: int):
+    """The `nnz` values of an assembled SeqAIJ matrix, in its CSR order, as a writable
+    numpy view for the duration of the block (MatSeqAIJGetArray). Leaving the block
+    restores the array, which marks the matrix as changed for its preconditioners."""
+    get, restore = _seqaij_array()
+    ptr = ctypes.c_void_p()
+    err = get(ctypes.c_void_p(A.handle), ctypes.byref(ptr))
+    if err:
+        raise PETSc.Error(err)
+    try:
+        yield np.ctypeslib.as_array((ctypes.c_double * nnz).from_address(ptr.value))
+    finally:
+        err = restore(ctypes.c_void_p(A.handle), ctypes.byref(ptr))
+        if err:
+            raise PETSc.Error(err)

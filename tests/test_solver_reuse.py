@@ -121,6 +121,105 @@ def test_element_scatter_drops_negative_dofs_like_set_values_local():
         ElementScatter(np.array([[3, 3, 2]]), 5, symmetric=True)
 
 
+def _reference(dofs, K, n):
+    A = PETSc.Mat().createAIJ([n, n], nnz=n, comm=PETSc.COMM_SELF)
+    lgm = PETSc.LGMap().create(np.arange(n, dtype=PETSc.IntType), comm=PETSc.COMM_SELF)
+    A.setLGMap(lgm, lgm)
+    add_element_matrices(A, dofs, K)
+    A.assemble()
+    return _dense(A)
+
+
+def _dense(A):
+    """A's entries as a numpy array (Mat.convert without `out` converts A itself)."""
+    return A.copy().convert("dense").getDenseArray().copy()
+
+
+def _on_pattern(sc, n, perm=None):
+    """An assembled SeqAIJ matrix on the scatter's own CSR pattern (zeros), local =
+    global numbering, or a local-to-global map `perm`."""
+    A = PETSc.Mat().createAIJ([n, n], csr=(sc.indptr, sc.cols, np.zeros(sc.nnz)),
+                              comm=PETSc.COMM_SELF)
+    idx = np.arange(n, dtype=PETSc.IntType) if perm is None else perm.astype(PETSc.IntType)
+    lgm = PETSc.LGMap().create(idx, comm=PETSc.COMM_SELF)
+    A.setLGMap(lgm, lgm)
+    A.assemble()
+    return A
+
+
+@pytest.mark.parametrize("symmetric", [False, True])
+def test_element_scatter_adds_in_place_on_its_own_pattern(symmetric):
+    """On one rank, into a matrix with exactly its CSR pattern, the scatter adds into the
+    matrix's value array: the same matrix as per-element insertion, and a factor of the
+    matrix is rebuilt after the change (the restored array marks it changed). Through a
+    map that permutes and drops dofs, into a larger pattern, too."""
+    dofs = np.array([[0, 1, -1], [1, 2, 3], [-1, 4, 0], [3, 4, 2]], dtype=PETSc.IntType)
+    K = _sym(np.random.default_rng(1), 4, 3)
+    Kl = _upper(K) if symmetric else K
+    ref = _reference(dofs, K, 5)
+    sc = ElementScatter(dofs, 5, symmetric=symmetric)
+    A = _on_pattern(sc, 5)
+    sc.add(A, Kl)
+    A.assemble()
+    assert sc._mat_orders[A.handle] is not None
+    assert np.allclose(_dense(A), ref, rtol=0, atol=1e-14)
+    sc.add(A, Kl)                        # ADD_VALUES: twice the matrix
+    A.assemble()
+    assert np.allclose(_dense(A), 2.0 * ref, rtol=0, atol=1e-14)
+    # a factor built before the in-place change is rebuilt by the next solve
+    A.shift(10.0)
+    ksp = PETSc.KSP().create(comm=PETSc.COMM_SELF)
+    ksp.setOperators(A)
+    ksp.setType("preonly")
+    ksp.getPC().setType("lu")
+    b, x = A.createVecs()
+    b.set(1.0)
+    ksp.solve(b, x)
+    A.zeroEntries()
+    sc.add(A, Kl)
+    A.assemble()
+    A.shift(10.0)
+    ksp.solve(b, x)
+    r = b.duplicate()
+    A.mult(x, r)
+    r.axpy(-1.0, b)
+    assert r.norm() <= 1e-12 * b.norm()
+    # a map that permutes the dofs and drops one (-1, a constrained dof), into a matrix
+    # with an entry the pattern lacks: in place too, through the matrix's order
+    perm = np.array([1, 0, -1, 3, 4])
+    sc2 = ElementScatter(dofs, 5, symmetric=symmetric)
+    B = PETSc.Mat().createAIJ([5, 5], nnz=5, comm=PETSc.COMM_SELF)
+    lgm = PETSc.LGMap().create(perm.astype(PETSc.IntType), comm=PETSc.COMM_SELF)
+    B.setLGMap(lgm, lgm)
+    B.setValue(2, 2, 7.0, addv=PETSc.InsertMode.ADD_VALUES)   # no local entry maps there
+    sc2.add(B, Kl)                       # not assembled yet: the general path
+    B.assemble()
+    assert B.handle not in sc2._mat_orders
+    B.zeroEntries()
+    sc2.add(B, Kl)
+    B.assemble()
+    assert sc2._mat_orders[B.handle] is not None
+    T = np.zeros((5, 5))                 # global = perm[local], local 2 dropped
+    for loc, glob in enumerate(perm):
+        if glob >= 0:
+            T[glob, loc] = 1.0
+    extra = np.zeros((5, 5))
+    extra[2, 2] = 7.0
+    assert np.allclose(_dense(B), T @ ref @ T.T, rtol=0, atol=1e-14)  # zeroed: no 7
+    B.setValue(2, 2, 7.0, addv=PETSc.InsertMode.ADD_VALUES)
+    B.assemble()
+    sc2.add(B, Kl)                       # adds, and keeps what others added
+    B.assemble()
+    assert np.allclose(_dense(B), 2.0 * T @ ref @ T.T + extra, rtol=0, atol=1e-14)
+    # a matrix that cannot hold an entry of the pattern: the general path decides
+    C = PETSc.Mat().createAIJ([5, 5], csr=(np.arange(6, dtype=PETSc.IntType),
+                                           np.arange(5, dtype=PETSc.IntType), np.zeros(5)),
+                              comm=PETSc.COMM_SELF)
+    C.setLGMap(lgm, lgm)
+    C.assemble()
+    assert sc2._order_in(C) is None
+
+
 def test_reuse_policy_rebuilds_when_krylov_slows_down():
     A = PETSc.Mat().createAIJ([4, 4], nnz=1, comm=PETSc.COMM_SELF)
     for i in range(4):

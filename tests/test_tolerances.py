@@ -59,6 +59,50 @@ def test_isotropic_split_element_matrices_equal_the_kernel_tangent(plate_msh, sp
     assert np.max(np.abs(fast - ref)) <= 1e-13 * np.max(np.abs(ref))
 
 
+def test_plate_jacobians_add_in_place_and_equal_per_element_insertion(plate_msh):
+    """The plate (no cohesive cells) on one rank: the u- and d-operators' scatters write
+    into the matrices' value arrays, and the matrices equal those of per-element
+    insertion."""
+    from petsc4py import PETSc
+    from pfpetsc.fem.assembly import add_element_matrices
+    from pfpetsc.problem.simulation import Simulation
+    if PETSc.COMM_WORLD.getSize() != 1:
+        pytest.skip("in place on one rank only")
+    sim = Simulation(plate_params(plate_msh))
+    P, b = sim.disp, sim.disp.bulk
+    rng = np.random.default_rng(2)
+    P.d[:] = rng.uniform(0.0, 0.9, size=len(P.d))
+    x = P.A.createVecRight()
+    for _ in range(2):                   # the first assembly decides, the second writes
+        P.jacobian(x, P.A)
+    assert b.scatter._mat_orders[P.A.handle] is not None
+    ref = P.A.duplicate()
+    ref.zeroEntries()
+    I, J = np.triu_indices(6)
+    Ku = b._k0() * b.degradation(P.d)
+    K = np.zeros((len(b.area), 6, 6))
+    K[:, I, J] = Ku.T
+    K[:, J, I] = Ku.T
+    add_element_matrices(ref, b.dofs, K)
+    ref.assemble()
+    ref.axpy(-1.0, P.A)
+    assert ref.norm() <= 1e-13 * P.A.norm()
+    D = sim.dmg
+    D._psi = rng.uniform(0.0, 1.0, size=len(D.cells))
+    for _ in range(2):
+        D.hessian(D.x, D.A)
+    assert D.op.scatter._mat_orders[D.A.handle] is not None
+    ref = D.A.duplicate()
+    ref.zeroEntries()
+    general = D.A.duplicate()
+    general.zeroEntries()
+    D.op.scatter._mat_orders[general.handle] = None          # the setValues path
+    D.op.add_hessian(general, D._psi)
+    general.assemble()
+    general.axpy(-1.0, D.A)
+    assert general.norm() <= 1e-13 * D.A.norm()
+
+
 def _history(out):
     with open(os.path.join(out, "history.csv")) as f:
         return [r for r in csv.DictReader(f) if int(r["step"]) > 0]

@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 from petsc4py import PETSc
 
+from ..capi import seqaij_values
 from ..physics import elasticity as el
 from ..physics.interface import InterfaceLaw
 
@@ -76,6 +77,7 @@ class ElementScatter:
         else:
             I, J = np.repeat(np.arange(m), m), np.tile(np.arange(m), m)
         self.shape = (len(I) * n,)
+        self._mat_orders: dict = {}     # Mat handle -> its order (None: setValues)
         # entries on a negative dof go to one extra bin, dropped after the sum: no gather
         # of the kept entries at every assembly
         keys, dropped = [], False
@@ -154,8 +156,54 @@ class ElementScatter:
     def add(self, A: PETSc.Mat, K: np.ndarray) -> None:
         if self.nnz == 0:
             return
+        order = self._mat_order(A)
+        if order is not None:
+            # one rank: add straight into the matrix's value array, in its CSR order,
+            # instead of setValuesLocalCSR (docs/bench/same_problem.md)
+            w = np.ascontiguousarray(K).reshape(self.shape)
+            summed = np.bincount(self.inv, weights=w, minlength=self.bins + 1)
+            with seqaij_values(A, len(order)) as a:
+                np.add(a, summed[order], out=a)
+            return
         A.setValuesLocalCSR(self.indptr, self.cols, self.values(K), addv=ADD)
 
+    def _mat_order(self, A: PETSc.Mat) -> np.ndarray | None:
+        """For an assembled SeqAIJ matrix whose pattern holds every kept entry of this one
+        (through A's local-to-global maps, which drop the entries they map to -1), the
+        summed pair of each of A's stored entries, in A's CSR order; `bins` (a bin no
+        element entry goes to, zero) where A has an entry this pattern lacks. None for
+        any other matrix: the general path. Decided once per matrix."""
+        if A.getType() != PETSc.Mat.Type.SEQAIJ:
+            return None
+        if A.handle in self._mat_orders:
+            return self._mat_orders[A.handle]
+        if not A.assembled:
+            return None       # not decided yet: its pattern is not final
+        self._mat_orders[A.handle] = order = self._order_in(A)
+        return order
+
+    def _order_in(self, A: PETSc.Mat) -> np.ndarray | None:
+        rmap, cmap = (m.getIndices() for m in A.getLGMap())
+        nloc = len(self.indptr) - 1
+        if len(rmap) < nloc or len(cmap) < nloc:
+            return None
+        ai, aj, _ = A.getValuesCSR()
+        ncol = np.int64(A.getSize()[1])
+        rows = np.repeat(np.arange(nloc), np.diff(self.indptr))
+        gr, gc = rmap[rows].astype(np.int64), cmap[self.cols].astype(np.int64)
+        del rows
+        kept = (gr >= 0) & (gc >= 0)
+        key = gr[kept] * ncol + gc[kept]
+        del gr, gc
+        mat_key = np.repeat(np.arange(len(ai) - 1, dtype=np.int64), np.diff(ai)) * ncol + aj
+        pos = np.searchsorted(mat_key, key)
+        if np.any(pos >= len(mat_key)) or not np.array_equal(mat_key[np.minimum(
+                pos, len(mat_key) - 1)], key):
+            return None       # an entry A cannot hold: setValues would fail on it too
+        order = np.full(len(aj), self.bins, dtype=np.intp)
+        src = np.arange(self.nnz) if self.src is None else self.src
+        order[pos] = src[kept]
+        return order
 
 def _unique_inplace(a: np.ndarray) -> np.ndarray:
     """np.unique(a), sorting `a` itself (np.unique sorts a copy: one array less at the
