@@ -161,7 +161,7 @@ def test_element_scatter_adds_in_place_on_its_own_pattern(symmetric):
     A = _on_pattern(sc, 5)
     sc.add(A, Kl)
     A.assemble()
-    assert sc._mat_orders[A.handle] is not None
+    assert sc._mat_order(A) is not None
     assert np.allclose(_dense(A), ref, rtol=0, atol=1e-14)
     sc.add(A, Kl)                        # ADD_VALUES: twice the matrix
     A.assemble()
@@ -198,7 +198,7 @@ def test_element_scatter_adds_in_place_on_its_own_pattern(symmetric):
     B.zeroEntries()
     sc2.add(B, Kl)
     B.assemble()
-    assert sc2._mat_orders[B.handle] is not None
+    assert sc2._mat_order(B) is not None
     T = np.zeros((5, 5))                 # global = perm[local], local 2 dropped
     for loc, glob in enumerate(perm):
         if glob >= 0:

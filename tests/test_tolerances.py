@@ -75,7 +75,7 @@ def test_plate_jacobians_add_in_place_and_equal_per_element_insertion(plate_msh)
     x = P.A.createVecRight()
     for _ in range(2):                   # the first assembly decides, the second writes
         P.jacobian(x, P.A)
-    assert b.scatter._mat_orders[P.A.handle] is not None
+    assert b.scatter._mat_order(P.A) is not None
     ref = P.A.duplicate()
     ref.zeroEntries()
     I, J = np.triu_indices(6)
@@ -91,12 +91,12 @@ def test_plate_jacobians_add_in_place_and_equal_per_element_insertion(plate_msh)
     D._psi = rng.uniform(0.0, 1.0, size=len(D.cells))
     for _ in range(2):
         D.hessian(D.x, D.A)
-    assert D.op.scatter._mat_orders[D.A.handle] is not None
+    assert D.op.scatter._mat_order(D.A) is not None
     ref = D.A.duplicate()
     ref.zeroEntries()
     general = D.A.duplicate()
     general.zeroEntries()
-    D.op.scatter._mat_orders[general.handle] = None          # the setValues path
+    D.op.scatter._mat_orders[general.handle] = (general, None)   # the setValues path
     D.op.add_hessian(general, D._psi)
     general.assemble()
     general.axpy(-1.0, D.A)

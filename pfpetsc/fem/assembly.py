@@ -77,7 +77,7 @@ class ElementScatter:
         else:
             I, J = np.repeat(np.arange(m), m), np.tile(np.arange(m), m)
         self.shape = (len(I) * n,)
-        self._mat_orders: dict = {}     # Mat handle -> its order (None: setValues)
+        self._mat_orders: dict = {}     # Mat handle -> (Mat, its order; None: setValues)
         # entries on a negative dof go to one extra bin, dropped after the sum: no gather
         # of the kept entries at every assembly
         keys, dropped = [], False
@@ -175,11 +175,15 @@ class ElementScatter:
         any other matrix: the general path. Decided once per matrix."""
         if A.getType() != PETSc.Mat.Type.SEQAIJ:
             return None
-        if A.handle in self._mat_orders:
-            return self._mat_orders[A.handle]
+        known = self._mat_orders.get(A.handle)
+        # the matrix it was decided for, kept alive here: a destroyed one has handle 0, so
+        # a new matrix at the same address is decided afresh
+        if known is not None and known[0].handle == A.handle:
+            return known[1]
         if not A.assembled:
             return None       # not decided yet: its pattern is not final
-        self._mat_orders[A.handle] = order = self._order_in(A)
+        order = self._order_in(A)
+        self._mat_orders[A.handle] = (A, order)
         return order
 
     def _order_in(self, A: PETSc.Mat) -> np.ndarray | None:
