@@ -495,7 +495,7 @@ def test_direct_limit_is_what_fits_in_the_memory_share_never_below_one_million()
     gib = 2 ** 30
     share = DIRECT_MEMORY_SHARE * 64 * gib / 1024                 # KiB on a 64 GiB node
     assert direct_limit(1, 64 * gib) == int(share / DIRECT_KIB_RUN)      # one factor set
-    # on 2 ranks each rank holds a whole factor set: one more than on 1 rank
+    # on 2 ranks each rank holds a whole factor set: one rank's more than on 1 rank
     assert direct_limit(2, 64 * gib) == int(share / (DIRECT_KIB_RUN + DIRECT_KIB_FACTOR))
     assert direct_limit(2, 64 * gib) < direct_limit(1, 64 * gib)
     # the measured job of 2.62M u-dofs on one factor set (11.8 GiB) gets the factor on

@@ -20,21 +20,22 @@ from .switching import SWITCH_MAX_DOFS, SwitchingCholesky
 # GAMG, GAMG with threshold 0.05, BoomerAMG). Only its memory (n log n in 2D) limits it.
 # The limit is therefore the size whose whole job on the factor path fits in
 # DIRECT_MEMORY_SHARE of the memory it may use (the node's, or its cgroup limit under
-# SLURM; the smallest over the ranks), counted per u-dof: DIRECT_KIB_RUN for everything
-# with one whole factor set (u and d), plus DIRECT_KIB_FACTOR for each further whole set
-# (on 2 ranks each rank holds one, PCREDUNDANT). Measured on the same-problem plate, 1
-# rank, 2026-12-17 (docs/solvers.md, "The direct limit"): at 2.62M u-dofs the whole run on
-# one CHOLMOD factor each for u and d peaked at 4.6 KiB per u-dof; the u factor alone takes
-# 1.38 KiB per row (1.16 at 264k, 1.25 at 656k: the n log n growth), the d factor 0.80
-# per d-row (half a d-row per u-dof), MUMPS's 2-6 % more. The constants round these up.
+# SLURM; the smallest over the ranks), counted per u-dof: DIRECT_KIB_RUN for the whole job
+# with one whole factor set (u and d), plus DIRECT_KIB_FACTOR for each further rank that
+# holds a whole set (PCREDUNDANT on 2 ranks: its factors and gathered matrices). Measured on the same-problem plate,
+# 2026-12-17 (docs/solvers.md, "The direct limit"): the whole run on one CHOLMOD factor each
+# for u and d peaked at 4.6 KiB per u-dof at 2.62M u-dofs on 1 rank, and at 7.1 KiB per
+# u-dof at 2.0M on 2 ranks; the u factor alone takes 1.38 KiB per row (1.16 at 264k, 1.25
+# at 656k: the n log n growth), the d factor 0.80 per d-row (half a d-row per u-dof),
+# MUMPS's 2-6 % more. The constants add 9 % to the whole runs' figures (5.0, 7.75).
 # It is never below DIRECT_LIMIT (1M, the former fixed limit), and on more than
 # REDUNDANT_MAX_RANKS ranks (MUMPS's distributed factor, not measured here) it is
-# DIRECT_LIMIT. On this machine (23.5 GiB) 1 rank gets 2.96M, 2 ranks 2.11M. A second
+# DIRECT_LIMIT. On this machine (23.5 GiB) 1 rank gets 2.96M, 2 ranks 1.91M. A second
 # factor set on 1 rank, the switching factor's, is used only up to SWITCH_MAX_DOFS
 # (switching.py), far below the limit. `-u_direct_limit N` sets it (0: always AMG).
 DIRECT_LIMIT = 1_000_000
 DIRECT_KIB_RUN = 5.0
-DIRECT_KIB_FACTOR = 2.0
+DIRECT_KIB_FACTOR = 2.75
 DIRECT_MEMORY_SHARE = 0.6
 _CGROUP_LIMITS = ("/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory/memory.limit_in_bytes")
 
