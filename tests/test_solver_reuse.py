@@ -218,6 +218,21 @@ def test_element_scatter_adds_in_place_on_its_own_pattern(symmetric):
     C.setLGMap(lgm, lgm)
     C.assemble()
     assert sc2._order_in(C) is None
+    # a map that joins two local dofs into one global: the general path, which sums them
+    join = np.array([0, 1, 2, 3, 3])
+    sc3 = ElementScatter(dofs, 5, symmetric=symmetric)
+    E = PETSc.Mat().createAIJ([4, 4], nnz=4, comm=PETSc.COMM_SELF)
+    lgj = PETSc.LGMap().create(join.astype(PETSc.IntType), comm=PETSc.COMM_SELF)
+    E.setLGMap(lgj, lgj)
+    sc3.add(E, Kl)
+    E.assemble()
+    E.zeroEntries()
+    sc3.add(E, Kl)
+    E.assemble()
+    assert sc3._mat_order(E) is None
+    J = np.zeros((4, 5))
+    J[join, np.arange(5)] = 1.0
+    assert np.allclose(_dense(E), J @ ref @ J.T, rtol=0, atol=1e-14)
 
 
 def test_reuse_policy_rebuilds_when_krylov_slows_down():

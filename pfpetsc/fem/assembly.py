@@ -204,6 +204,8 @@ class ElementScatter:
         if np.any(pos >= len(mat_key)) or not np.array_equal(mat_key[np.minimum(
                 pos, len(mat_key) - 1)], key):
             return None       # an entry A cannot hold: setValues would fail on it too
+        if len(pos) and np.bincount(pos, minlength=len(aj)).max() > 1:
+            return None       # a map that joins dofs: setValues sums what lands together
         order = np.full(len(aj), self.bins, dtype=np.intp)
         src = np.arange(self.nnz) if self.src is None else self.src
         order[pos] = src[kept]
