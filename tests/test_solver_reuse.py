@@ -162,6 +162,7 @@ def test_element_scatter_adds_in_place_on_its_own_pattern(symmetric):
     sc.add(A, Kl)
     A.assemble()
     assert sc._mat_order(A) is not None
+    assert sc.cols is None               # the order replaced the local CSR
     assert np.allclose(_dense(A), ref, rtol=0, atol=1e-14)
     sc.add(A, Kl)                        # ADD_VALUES: twice the matrix
     A.assemble()
@@ -184,6 +185,14 @@ def test_element_scatter_adds_in_place_on_its_own_pattern(symmetric):
     A.mult(x, r)
     r.axpy(-1.0, b)
     assert r.norm() <= 1e-12 * b.norm()
+    # another matrix, not yet assembled: the local CSR comes back, the same matrix
+    Z = PETSc.Mat().createAIJ([5, 5], nnz=5, comm=PETSc.COMM_SELF)
+    ident = PETSc.LGMap().create(np.arange(5, dtype=PETSc.IntType), comm=PETSc.COMM_SELF)
+    Z.setLGMap(ident, ident)
+    sc.add(Z, Kl)
+    Z.assemble()
+    assert sc.cols is not None
+    assert np.allclose(_dense(Z), ref, rtol=0, atol=1e-14)
     # a map that permutes the dofs and drops one (-1, a constrained dof), into a matrix
     # with an entry the pattern lacks: in place too, through the matrix's order
     perm = np.array([1, 0, -1, 3, 4])
@@ -217,7 +226,7 @@ def test_element_scatter_adds_in_place_on_its_own_pattern(symmetric):
                               comm=PETSc.COMM_SELF)
     C.setLGMap(lgm, lgm)
     C.assemble()
-    assert sc2._order_in(C) is None
+    assert sc2._mat_order(C) is None
     # a map that joins two local dofs into one global: the general path, which sums them
     join = np.array([0, 1, 2, 3, 3])
     sc3 = ElementScatter(dofs, 5, symmetric=symmetric)

@@ -66,10 +66,14 @@ class ElementScatter:
     """
 
     def __init__(self, dofs: np.ndarray, nloc: int, symmetric: bool = False):
+        self._args = (np.asarray(dofs), nloc, symmetric)   # a reference, not a copy
+        self._mat_orders: dict = {}     # Mat handle -> (Mat, its order; None: setValues)
+        self._build(*self._args)
+
+    def _build(self, dofs: np.ndarray, nloc: int, symmetric: bool) -> None:
         # Built one element-matrix entry position (a column of `dofs` pairs) at a time:
         # the whole-array version held ~10 int64 arrays of 21 entries per cell at once,
         # about 2 KiB per cell, the peak of an RVE's set-up (docs/rve.md).
-        dofs = np.asarray(dofs)
         n, m = dofs.shape
         stride = np.int64(max(nloc, 1))
         if symmetric:
@@ -77,7 +81,6 @@ class ElementScatter:
         else:
             I, J = np.repeat(np.arange(m), m), np.tile(np.arange(m), m)
         self.shape = (len(I) * n,)
-        self._mat_orders: dict = {}     # Mat handle -> (Mat, its order; None: setValues)
         # entries on a negative dof go to one extra bin, dropped after the sum: no gather
         # of the kept entries at every assembly
         keys, dropped = [], False
@@ -165,7 +168,14 @@ class ElementScatter:
             with seqaij_values(A, len(order)) as a:
                 np.add(a, summed[order], out=a)
             return
+        self._ensure_pattern()
         A.setValuesLocalCSR(self.indptr, self.cols, self.values(K), addv=ADD)
+
+    def _ensure_pattern(self) -> None:
+        """The local CSR pattern (indptr, cols, src), dropped while every matrix in use
+        is written in place: rebuilt when another one needs it."""
+        if self.cols is None:
+            self._build(*self._args)
 
     def _mat_order(self, A: PETSc.Mat) -> np.ndarray | None:
         """For an assembled SeqAIJ matrix whose pattern holds every kept entry of this one
@@ -182,8 +192,13 @@ class ElementScatter:
             return known[1]
         if not A.assembled:
             return None       # not decided yet: its pattern is not final
+        self._ensure_pattern()
         order = self._order_in(A)
         self._mat_orders[A.handle] = (A, order)
+        if all(o is not None and m.handle == h for h, (m, o) in self._mat_orders.items()):
+            # the local CSR is not needed while only these matrices are assembled into:
+            # the order replaces it (about the same memory for u, 0.17 KiB per cell)
+            self.indptr = self.cols = self.src = None
         return order
 
     def _order_in(self, A: PETSc.Mat) -> np.ndarray | None:
@@ -191,24 +206,35 @@ class ElementScatter:
         nloc = len(self.indptr) - 1
         if len(rmap) < nloc or len(cmap) < nloc:
             return None
-        ai, aj, _ = A.getValuesCSR()
+        ai, aj = A.getRowIJ()
         ncol = np.int64(A.getSize()[1])
-        rows = np.repeat(np.arange(nloc), np.diff(self.indptr))
-        gr, gc = rmap[rows].astype(np.int64), cmap[self.cols].astype(np.int64)
-        del rows
-        kept = (gr >= 0) & (gc >= 0)
-        key = gr[kept] * ncol + gc[kept]
-        del gr, gc
-        mat_key = np.repeat(np.arange(len(ai) - 1, dtype=np.int64), np.diff(ai)) * ncol + aj
-        pos = np.searchsorted(mat_key, key)
-        if np.any(pos >= len(mat_key)) or not np.array_equal(mat_key[np.minimum(
-                pos, len(mat_key) - 1)], key):
-            return None       # an entry A cannot hold: setValues would fail on it too
-        if len(pos) and np.bincount(pos, minlength=len(aj)).max() > 1:
-            return None       # a map that joins dofs: setValues sums what lands together
-        order = np.full(len(aj), self.bins, dtype=np.intp)
-        src = np.arange(self.nnz) if self.src is None else self.src
-        order[pos] = src[kept]
+        mat_key = np.repeat(np.arange(len(ai) - 1, dtype=np.int64), np.diff(ai))
+        mat_key *= ncol
+        mat_key += aj
+        del aj
+        order = np.full(len(mat_key), self.bins, dtype=np.intp)
+        taken = np.zeros(len(mat_key), dtype=bool)
+        count = np.diff(self.indptr)
+        # a few million entries at a time: the transient arrays stay small next to the
+        # matrix (the first assembly of a 4M-cell run is not where its memory peaks)
+        step = max(1, (1 << 22) // max(1, int(count.max(initial=1))))
+        for r0 in range(0, nloc, step):
+            r1 = min(nloc, r0 + step)
+            e0, e1 = int(self.indptr[r0]), int(self.indptr[r1])
+            rows = np.repeat(np.arange(r0, r1), count[r0:r1])
+            gr = rmap[rows].astype(np.int64)
+            gc = cmap[self.cols[e0:e1]].astype(np.int64)
+            kept = (gr >= 0) & (gc >= 0)
+            key = gr[kept] * ncol + gc[kept]
+            pos = np.searchsorted(mat_key, key)
+            if np.any(pos >= len(mat_key)) or not np.array_equal(mat_key[np.minimum(
+                    pos, len(mat_key) - 1)], key):
+                return None   # an entry A cannot hold: setValues would fail on it too
+            if np.any(taken[pos]) or len(np.unique(pos)) != len(pos):
+                return None   # a map that joins dofs: setValues sums what lands together
+            taken[pos] = True
+            src = np.arange(e0, e1) if self.src is None else self.src[e0:e1]
+            order[pos] = src[kept]
         return order
 
 def _unique_inplace(a: np.ndarray) -> np.ndarray:
