@@ -150,6 +150,7 @@ class ElementScatter:
 
     def values(self, K: np.ndarray) -> np.ndarray:
         """The summed CSR values of the local pattern (rows, then columns, ascending)."""
+        self._ensure_pattern()
         w = np.ascontiguousarray(K).reshape(self.shape)
         summed = np.bincount(self.inv, weights=w, minlength=self.bins)
         if self.src is None:

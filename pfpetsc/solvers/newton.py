@@ -22,12 +22,13 @@ from .switching import SWITCH_MAX_DOFS, SwitchingCholesky
 # DIRECT_MEMORY_SHARE of the memory it may use (the node's, or its cgroup limit under
 # SLURM; the smallest over the ranks), counted per u-dof: DIRECT_KIB_RUN for the whole job
 # with one whole factor set (u and d), plus DIRECT_KIB_FACTOR for each further rank that
-# holds a whole set (PCREDUNDANT on 2 ranks: its factors and gathered matrices). Measured on the same-problem plate,
-# 2026-12-17 (docs/solvers.md, "The direct limit"): the whole run on one CHOLMOD factor each
-# for u and d peaked at 4.6 KiB per u-dof at 2.62M u-dofs on 1 rank, and at 7.1 KiB per
-# u-dof at 2.0M on 2 ranks; the u factor alone takes 1.38 KiB per row (1.16 at 264k, 1.25
-# at 656k: the n log n growth), the d factor 0.80 per d-row (half a d-row per u-dof),
-# MUMPS's 2-6 % more. The constants add 9 % to the whole runs' figures (5.0, 7.75).
+# holds a whole set (PCREDUNDANT on 2 ranks: its factors and gathered matrices). Measured
+# on the same-problem plate, 2026-12-17 (docs/solvers.md, "The direct limit"): the whole
+# run on one CHOLMOD factor each for u and d peaked at 4.6 KiB per u-dof at 2.62M u-dofs
+# on 1 rank, and at 7.1 KiB per u-dof at 2.0M on 2 ranks; the u factor alone takes 1.38
+# KiB per row (1.16 at 264k, 1.25 at 656k: the n log n growth), the d factor 0.80 per
+# d-row (half a d-row per u-dof), MUMPS's 2-6 % more. The constants add 9 % to the
+# whole runs' figures (5.0, 7.75).
 # It is never below DIRECT_LIMIT (1M, the former fixed limit), and on more than
 # REDUNDANT_MAX_RANKS ranks (MUMPS's distributed factor, not measured here) it is
 # DIRECT_LIMIT. On this machine (23.5 GiB) 1 rank gets 2.96M, 2 ranks 1.91M. A second

@@ -18,13 +18,14 @@ from __future__ import annotations
 
 from petsc4py import PETSc
 
-# Used only for operators up to this many rows (newton.use_switching). The switch was
-# measured to win at 66k u-dofs (the 100k plate: -11 %, alternated) and gave -5 % at 264k
-# (the 400k plate, one pair, 2026-12-16). Larger operators keep one CHOLMOD factor: the
-# second factor costs as much memory again (MUMPS 1.41 against CHOLMOD's 1.38 KiB per row
-# at 2.62M u-dofs), and there MUMPS's numeric factorization is no faster than CHOLMOD's
-# (2026-12-17, `scripts/bench/factor_choice.py`: 3.70 against 3.58 s at 656k u-dofs, 17.7
-# against 17.1 s at 2.62M) while its triangular solves are 3-5x slower.
+# Used only for operators up to this many rows (newton.use_switching). On an Intel Xeon
+# the switch won at 66k u-dofs (the 100k plate: -11 %, alternated) and gave -5 % at 264k
+# (the 400k plate, one pair, 2026-12-16); on an AMD EPYC it neither won nor lost at 66k
+# (alternated, 2026-12-17). Larger operators keep one CHOLMOD factor: the second factor
+# costs as much memory again (MUMPS 1.41 against CHOLMOD's 1.38 KiB per row at 2.62M
+# u-dofs), and on the EPYC MUMPS's numeric factorization was no faster than CHOLMOD's
+# there (`scripts/bench/factor_choice.py`: 3.70 against 3.58 s at 656k u-dofs, 17.7
+# against 17.1 s at 2.62M) while its triangular solves were 3-5x slower.
 SWITCH_MAX_DOFS = 300_000
 SHORT_LIFE = 3
 PROBE_EVERY = 4
