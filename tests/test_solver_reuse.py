@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 from petsc4py import PETSc
 
-from pfpetsc.fem.assembly import ElementScatter, add_element_matrices
+from pfpetsc.fem.scatter import ElementScatter, add_element_matrices
 from pfpetsc.solvers.reuse import PreconditionerReuse, keep
 from scenes import cell_problem, mesh_of, params
 

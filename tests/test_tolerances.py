@@ -64,7 +64,7 @@ def test_plate_jacobians_add_in_place_and_equal_per_element_insertion(plate_msh)
     into the matrices' value arrays, and the matrices equal those of per-element
     insertion."""
     from petsc4py import PETSc
-    from pfpetsc.fem.assembly import add_element_matrices
+    from pfpetsc.fem.scatter import add_element_matrices
     from pfpetsc.problem.simulation import Simulation
     if PETSc.COMM_WORLD.getSize() != 1:
         pytest.skip("in place on one rank only")

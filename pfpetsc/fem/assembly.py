@@ -1,8 +1,8 @@
 """Batched assembly over P1 triangles and cohesive cells into PETSc Mat/Vec.
 
 Everything per cell is precomputed once (areas, strain operators, normals, dof maps);
-an assembly is a few numpy array operations, one bincount and one `Mat.setValuesLocalCSR`
-(bulk) or `Mat.setValuesLocalRCV` (cohesive) call per matrix, and one `np.bincount` per
+an assembly is a few numpy array operations, one bincount and one ElementScatter write
+(bulk, scatter.py) or `Mat.setValuesLocalRCV` (cohesive) call per matrix, and one `np.bincount` per
 residual. No Python loop over cells or points.
 
 Interface integration: nodal (2-point Newton–Cotes/Lobatto) rule on each cohesive cell,
@@ -15,12 +15,9 @@ from __future__ import annotations
 import numpy as np
 from petsc4py import PETSc
 
-from ..capi import seqaij_values
 from ..physics import elasticity as el
 from ..physics.interface import InterfaceLaw
-
-ADD = PETSc.InsertMode.ADD_VALUES
-INT = PETSc.IntType
+from .scatter import INT, ElementScatter, add_element_matrices
 
 
 def p1_gradients(x: np.ndarray):
@@ -42,212 +39,6 @@ def mean_square_linear(f: np.ndarray) -> np.ndarray:
     """Exact mean over a triangle of f^2 for f linear with vertex values f (n, 3)."""
     return (np.einsum("ni,ni->n", f, f) + f[:, 0] * f[:, 1] + f[:, 0] * f[:, 2]
             + f[:, 1] * f[:, 2]) / 6.0
-
-
-def add_element_matrices(A: PETSc.Mat, dofs: np.ndarray, K: np.ndarray) -> None:
-    """One batched call; petsc4py 3.18 divides by the batch size, so skip empty batches."""
-    if len(dofs):
-        A.setValuesLocalRCV(dofs, dofs, K.reshape(len(dofs), -1), addv=ADD)
-
-
-class ElementScatter:
-    """Adds element matrices into a Mat through a local CSR pattern computed once.
-
-    The element entries are summed per (row, column) with one bincount and handed to
-    PETSc row by row (MatSetValuesLocal per row, in C): about half the time of one
-    MatSetValuesLocal per element (docs/bench/code_decisions.md).
-    Entries on negative (constrained) dofs are dropped, as MatSetValuesLocal does.
-
-    Two layouts of the element matrices:
-    - ``symmetric=False``: K (n, m, m), every entry;
-    - ``symmetric=True``: K (m (m + 1) / 2, n), the upper triangles only, component-major
-      in the order of ``np.triu_indices(m)``. Each unordered dof pair is summed once
-      and copied to both (r, c) and (c, r), which saves 40 % of the element work.
-    """
-
-    def __init__(self, dofs: np.ndarray, nloc: int, symmetric: bool = False):
-        self._args = (np.asarray(dofs), nloc, symmetric)   # a reference, not a copy
-        self._mat_orders: dict = {}     # Mat handle -> (Mat, its order; None: setValues)
-        self._build(*self._args)
-
-    def _build(self, dofs: np.ndarray, nloc: int, symmetric: bool) -> None:
-        # Built one element-matrix entry position (a column of `dofs` pairs) at a time:
-        # the whole-array version held ~10 int64 arrays of 21 entries per cell at once,
-        # about 2 KiB per cell, the peak of an RVE's set-up (docs/rve.md).
-        n, m = dofs.shape
-        stride = np.int64(max(nloc, 1))
-        if symmetric:
-            I, J = np.triu_indices(m)
-        else:
-            I, J = np.repeat(np.arange(m), m), np.tile(np.arange(m), m)
-        self.shape = (len(I) * n,)
-        # entries on a negative dof go to one extra bin, dropped after the sum: no gather
-        # of the kept entries at every assembly
-        keys, dropped = [], False
-        for a, b in zip(I, J):
-            key, ok = self._keys(dofs, a, b, stride, symmetric)
-            if symmetric and a != b and np.any(ok & (dofs[:, a] == dofs[:, b])):
-                raise ValueError("ElementScatter(symmetric=True): a cell repeats a dof")
-            dropped |= not ok.all()
-            keys.append(np.unique(key[ok]))
-        upair = _unique_inplace(np.concatenate(keys) if keys else np.zeros(0, np.int64))
-        del keys
-        self.npairs = len(upair)
-        self.inv = np.empty(self.shape, dtype=np.intp)
-        # the element matrices' layout: (pair, cell) upper triangles or (cell, m, m)
-        inv = self.inv.reshape(len(I), n) if symmetric else self.inv.reshape(n, len(I)).T
-        for k, (a, b) in enumerate(zip(I, J)):
-            key, ok = self._keys(dofs, a, b, stride, symmetric)
-            inv[k] = np.searchsorted(upair, key)
-            inv[k][~ok] = self.npairs
-        self.bins = self.npairs + 1 if dropped else self.npairs
-        rows, cols = (upair // stride).astype(INT), (upair % stride).astype(INT)
-        del upair
-        if symmetric:
-            # upper entries (lo, hi) in row lo, in the pairs' (row, column) order; lower
-            # ones (hi, lo) in row hi, by a stable sort on hi (lo ascending within a row)
-            # and before the row's upper entries (lo < hi): the CSR of both orientations
-            off = np.flatnonzero(rows != cols).astype(INT)
-            lower = off[np.argsort(cols[off], kind="stable")]
-            del off
-            n_up = np.bincount(rows, minlength=nloc)
-            n_low = np.bincount(cols[lower], minlength=nloc)
-            self.indptr = np.concatenate([[0], np.cumsum(n_up + n_low)]).astype(INT)
-            self.nnz = int(self.indptr[-1])
-            self.src = np.empty(self.nnz, dtype=np.intp)   # CSR entry -> summed pair
-            self.cols = np.empty(self.nnz, dtype=INT)
-            start = self.indptr[:-1]
-            # each entry's place: its row's start, after the lower run for an upper entry,
-            # plus its rank within its run
-            pos = np.arange(self.npairs, dtype=np.int64)
-            pos -= (np.cumsum(n_up) - n_up)[rows]
-            pos += start[rows]
-            pos += n_low[rows]
-            self.src[pos] = np.arange(self.npairs)
-            self.cols[pos] = cols
-            low_rows = cols[lower]
-            pos = np.arange(len(lower), dtype=np.int64)
-            pos -= (np.cumsum(n_low) - n_low)[low_rows]
-            pos += start[low_rows]
-            self.src[pos] = lower
-            self.cols[pos] = rows[lower]
-        else:
-            self.src = None
-            self.nnz = self.npairs
-            self.cols = cols
-            self.indptr = np.concatenate(
-                [[0], np.cumsum(np.bincount(rows, minlength=nloc))]).astype(INT)
-
-    @staticmethod
-    def _keys(dofs, a, b, stride, symmetric):
-        """The (row, column) keys of the entries (a, b) of every cell (the unordered pair
-        in the upper layout), and where both dofs are kept."""
-        r, c = dofs[:, a].astype(np.int64), dofs[:, b].astype(np.int64)
-        ok = (r >= 0) & (c >= 0)
-        if symmetric:
-            r, c = np.minimum(r, c), np.maximum(r, c)
-        return r * stride + c, ok
-
-    def values(self, K: np.ndarray) -> np.ndarray:
-        """The summed CSR values of the local pattern (rows, then columns, ascending)."""
-        self._ensure_pattern()
-        w = np.ascontiguousarray(K).reshape(self.shape)
-        summed = np.bincount(self.inv, weights=w, minlength=self.bins)
-        if self.src is None:
-            return summed[:self.nnz]
-        return summed[self.src]
-
-    def add(self, A: PETSc.Mat, K: np.ndarray) -> None:
-        if self.nnz == 0:
-            return
-        order = self._mat_order(A)
-        if order is not None:
-            # one rank: add straight into the matrix's value array, in its CSR order,
-            # instead of setValuesLocalCSR (docs/bench/same_problem.md)
-            w = np.ascontiguousarray(K).reshape(self.shape)
-            summed = np.bincount(self.inv, weights=w, minlength=self.bins + 1)
-            with seqaij_values(A, len(order)) as a:
-                np.add(a, summed[order], out=a)
-            return
-        self._ensure_pattern()
-        A.setValuesLocalCSR(self.indptr, self.cols, self.values(K), addv=ADD)
-
-    def _ensure_pattern(self) -> None:
-        """The local CSR pattern (indptr, cols, src), dropped while every matrix in use
-        is written in place: rebuilt when another one needs it."""
-        if self.cols is None:
-            self._build(*self._args)
-
-    def _mat_order(self, A: PETSc.Mat) -> np.ndarray | None:
-        """For an assembled SeqAIJ matrix whose pattern holds every kept entry of this one
-        (through A's local-to-global maps, which drop the entries they map to -1), the
-        summed pair of each of A's stored entries, in A's CSR order; `bins` (a bin no
-        element entry goes to, zero) where A has an entry this pattern lacks. None for
-        any other matrix: the general path. Decided once per matrix."""
-        if A.getType() != PETSc.Mat.Type.SEQAIJ:
-            return None
-        known = self._mat_orders.get(A.handle)
-        # the matrix it was decided for, kept alive here: a destroyed one has handle 0, so
-        # a new matrix at the same address is decided afresh
-        if known is not None and known[0].handle == A.handle:
-            return known[1]
-        if not A.assembled:
-            return None       # not decided yet: its pattern is not final
-        self._ensure_pattern()
-        order = self._order_in(A)
-        self._mat_orders[A.handle] = (A, order)
-        if all(o is not None and m.handle == h for h, (m, o) in self._mat_orders.items()):
-            # the local CSR is not needed while only these matrices are assembled into:
-            # the order replaces it (about the same memory for u, 0.17 KiB per cell)
-            self.indptr = self.cols = self.src = None
-        return order
-
-    def _order_in(self, A: PETSc.Mat) -> np.ndarray | None:
-        rmap, cmap = (m.getIndices() for m in A.getLGMap())
-        nloc = len(self.indptr) - 1
-        if len(rmap) < nloc or len(cmap) < nloc:
-            return None
-        ai, aj = A.getRowIJ()
-        ncol = np.int64(A.getSize()[1])
-        mat_key = np.repeat(np.arange(len(ai) - 1, dtype=np.int64), np.diff(ai))
-        mat_key *= ncol
-        mat_key += aj
-        del aj
-        order = np.full(len(mat_key), self.bins, dtype=np.intp)
-        taken = np.zeros(len(mat_key), dtype=bool)
-        count = np.diff(self.indptr)
-        # a few million entries at a time: the transient arrays stay small next to the
-        # matrix (the first assembly of a 4M-cell run is not where its memory peaks)
-        step = max(1, (1 << 22) // max(1, int(count.max(initial=1))))
-        for r0 in range(0, nloc, step):
-            r1 = min(nloc, r0 + step)
-            e0, e1 = int(self.indptr[r0]), int(self.indptr[r1])
-            rows = np.repeat(np.arange(r0, r1), count[r0:r1])
-            gr = rmap[rows].astype(np.int64)
-            gc = cmap[self.cols[e0:e1]].astype(np.int64)
-            kept = (gr >= 0) & (gc >= 0)
-            key = gr[kept] * ncol + gc[kept]
-            pos = np.searchsorted(mat_key, key)
-            if np.any(pos >= len(mat_key)) or not np.array_equal(mat_key[np.minimum(
-                    pos, len(mat_key) - 1)], key):
-                return None   # an entry A cannot hold: setValues would fail on it too
-            if np.any(taken[pos]) or len(np.unique(pos)) != len(pos):
-                return None   # a map that joins dofs: setValues sums what lands together
-            taken[pos] = True
-            src = np.arange(e0, e1) if self.src is None else self.src[e0:e1]
-            order[pos] = src[kept]
-        return order
-
-def _unique_inplace(a: np.ndarray) -> np.ndarray:
-    """np.unique(a), sorting `a` itself (np.unique sorts a copy: one array less at the
-    peak of ElementScatter's set-up)."""
-    a.sort()
-    if len(a) == 0:
-        return a
-    keep = np.empty(len(a), dtype=bool)
-    keep[0] = True
-    np.not_equal(a[1:], a[:-1], out=keep[1:])
-    return a[keep]
 
 
 def _same(a: np.ndarray | None, b: np.ndarray | None) -> bool:

@@ -11,7 +11,8 @@ from __future__ import annotations
 import numpy as np
 from petsc4py import PETSc
 
-from .assembly import INT, ElementScatter, p1_gradients, scatter_add
+from .assembly import p1_gradients, scatter_add
+from .scatter import INT, ElementScatter
 
 _MASS = (np.ones((3, 3)) + np.eye(3)) / 12.0  # int N_i N_j / area
 

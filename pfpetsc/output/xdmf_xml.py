@@ -46,22 +46,24 @@ def geometry(grid, h5name: str, n_points: int) -> None:
     data_item(geo, h5name, "/mesh/geometry", (n_points, 2), np.float64)
 
 
-def bulk_grid(parent, h5name: str, n_points: int, n_tri: int) -> ET.Element:
-    grid = ET.SubElement(parent, "Grid", Name="mesh", GridType="Uniform")
-    top = ET.SubElement(grid, "Topology", TopologyType="Triangle",
-                        NumberOfElements=str(n_tri), NodesPerElement="3")
-    data_item(top, h5name, "/mesh/topology", (n_tri, 3), np.int64)
+def _grid(parent, name: str, kind: str, h5name: str, n_points: int, n_cells: int,
+          nodes: int) -> ET.Element:
+    """A uniform grid `name` of `n_cells` cells of `kind` (topology /<name>/topology) on
+    the mesh's points."""
+    grid = ET.SubElement(parent, "Grid", Name=name, GridType="Uniform")
+    top = ET.SubElement(grid, "Topology", TopologyType=kind,
+                        NumberOfElements=str(n_cells), NodesPerElement=str(nodes))
+    data_item(top, h5name, f"/{name}/topology", (n_cells, nodes), np.int64)
     geometry(grid, h5name, n_points)
     return grid
+
+
+def bulk_grid(parent, h5name: str, n_points: int, n_tri: int) -> ET.Element:
+    return _grid(parent, "mesh", "Triangle", h5name, n_points, n_tri, 3)
 
 
 def interface_grid(parent, h5name: str, n_points: int, n_seg: int) -> ET.Element:
-    grid = ET.SubElement(parent, "Grid", Name="interface", GridType="Uniform")
-    top = ET.SubElement(grid, "Topology", TopologyType="Polyline",
-                        NumberOfElements=str(n_seg), NodesPerElement="2")
-    data_item(top, h5name, "/interface/topology", (n_seg, 2), np.int64)
-    geometry(grid, h5name, n_points)
-    return grid
+    return _grid(parent, "interface", "Polyline", h5name, n_points, n_seg, 2)
 
 
 def mesh_attributes(grid, h5name: str, n_tri: int, skip=()) -> None:
