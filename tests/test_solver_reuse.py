@@ -79,8 +79,13 @@ def test_element_scatter_adds_the_same_matrix_as_per_element_insertion():
         assert A.norm() <= 1e-13 * ref
 
 
-def test_bulk_element_matrices_are_area_bt_c_b():
-    """The written-out upper triangles against the batched matmul of the definition."""
+@pytest.mark.parametrize("block", [None, 7])
+def test_bulk_element_matrices_are_area_bt_c_b(block, monkeypatch):
+    """The written-out upper triangles against the batched matmul of the definition, in
+    one block of cells and in blocks of 7 (the last one shorter)."""
+    if block is not None:
+        import pfpetsc.fem.assembly as asm
+        monkeypatch.setattr(asm, "_CELL_BLOCK", block)
     sc = _scene()
     lm = mesh_of(sc)
     b = cell_problem(lm, sc).bulk
@@ -94,6 +99,7 @@ def test_bulk_element_matrices_are_area_bt_c_b():
     B[:, 2, 1::2] = b.gx.T
     ref = np.matmul(np.matmul(B.transpose(0, 2, 1), C), B) * b.area[:, None, None]
     got = b.element_matrices(C)
+    assert block is None or n % block and n > 3 * block
     assert np.abs(got - _upper(ref)).max() <= 1e-12 * np.abs(ref).max()
 
 
@@ -147,12 +153,17 @@ def _on_pattern(sc, n, perm=None):
     return A
 
 
+@pytest.mark.parametrize("chunk", [None, 1])
 @pytest.mark.parametrize("symmetric", [False, True])
-def test_element_scatter_adds_in_place_on_its_own_pattern(symmetric):
+def test_element_scatter_adds_in_place_on_its_own_pattern(symmetric, chunk, monkeypatch):
     """On one rank, into a matrix with exactly its CSR pattern, the scatter adds into the
     matrix's value array: the same matrix as per-element insertion, and a factor of the
     matrix is rebuilt after the change (the restored array marks it changed). Through a
-    map that permutes and drops dofs, into a larger pattern, too."""
+    map that permutes and drops dofs, into a larger pattern, too. With chunk=1 the order
+    is found one matrix row at a time and added one entry at a time."""
+    if chunk is not None:
+        import pfpetsc.fem.scatter as scatter_mod
+        monkeypatch.setattr(scatter_mod, "_CHUNK", chunk)
     dofs = np.array([[0, 1, -1], [1, 2, 3], [-1, 4, 0], [3, 4, 2]], dtype=PETSc.IntType)
     K = _sym(np.random.default_rng(1), 4, 3)
     Kl = _upper(K) if symmetric else K

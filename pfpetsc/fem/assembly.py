@@ -69,6 +69,7 @@ def _seam_strains(shift: np.ndarray, dN: np.ndarray):
 
 # splits whose tangent is g(d) C0 (isotropic degradation of the whole stiffness)
 ISOTROPIC_SPLITS = ("none", "hybrid")
+_CELL_BLOCK = 1 << 15      # cells per block of the element-matrix kernel
 
 
 class BulkOperator:
@@ -106,8 +107,8 @@ class BulkOperator:
         self.gy = np.ascontiguousarray(dN[:, :, 1].T)
         self.gxa = self.gx * self.area                     # times the cell area
         self.gya = self.gy * self.area
-        self.dofs = space_u.cell_dofs(lm.tri).astype(INT)  # (n, 6): [u0x, u0y, u1x, ...]
-        self.dofsT = np.ascontiguousarray(self.dofs.T)
+        # (6, n): [u0x, u0y, u1x, ...] per cell, component-major; `dofs` is its (n, 6) view
+        self.dofsT = np.ascontiguousarray(space_u.cell_dofs(lm.tri).T, dtype=INT)
         self.nloc = space_u.nlocal_dofs
         self.scatter = ElementScatter(self.dofs, self.nloc, symmetric=True)
         # Damage values per triangle vertex; cells of non-cracking materials keep d = 0.
@@ -121,6 +122,11 @@ class BulkOperator:
         self._last = None  # (u, d, macro, stress, tangent) of the last residual/Jacobian
         self._K0 = None    # undegraded element matrices (isotropic splits), on first use
         self._g = None     # (d, g(d)) of the last degradation
+
+    @property
+    def dofs(self) -> np.ndarray:
+        """(n, 6) local dofs per cell (a view of `dofsT`)."""
+        return self.dofsT.T
 
     def strains(self, u: np.ndarray) -> np.ndarray:
         """(n, 3) [exx, eyy, gxy] per cell (a view of a component-major array), the seam
@@ -231,24 +237,32 @@ class BulkOperator:
 
     def element_matrices(self, C: np.ndarray) -> np.ndarray:
         """Upper triangles of area B^T C B, (21, n) in np.triu_indices(6) order."""
-        c = C.transpose(1, 2, 0)                    # (3, 3, n), symmetric
-        gx, gy, gxa, gya = self.gx, self.gy, self.gxa, self.gya
+        n = len(self.area)
+        K = np.empty((21, n))
+        # blocks of cells: the (3, 6) products C B of a whole RVE would be 144 bytes per
+        # cell at the Jacobian's peak (docs/rve.md)
+        for s in range(0, n, _CELL_BLOCK):
+            self._element_matrices_into(K, C, slice(s, min(n, s + _CELL_BLOCK)))
+        return K
+
+    def _element_matrices_into(self, K: np.ndarray, C: np.ndarray, cells: slice) -> None:
+        c = C[cells].transpose(1, 2, 0)             # (3, 3, m), symmetric
+        gx, gy = self.gx[:, cells], self.gy[:, cells]
+        gxa, gya = self.gxa[:, cells], self.gya[:, cells]
         # CB[i][2b] and CB[i][2b+1]: row i of C times the x and y columns of B_b
-        cb = np.empty((3, 6, len(self.area)))
+        cb = np.empty((3, 6, c.shape[2]))
         for i in range(3):
             cb[i, 0::2] = c[i, 0] * gx + c[i, 2] * gy
             cb[i, 1::2] = c[i, 1] * gy + c[i, 2] * gx
-        K = np.empty((21, len(self.area)))
         row = 0
         for p in range(6):
             a, comp = divmod(p, 2)
             # row p of B^T: x dof (dN_a/dx, 0, dN_a/dy), y dof (0, dN_a/dy, dN_a/dx)
             if comp == 0:
-                K[row:row + 6 - p] = gxa[a] * cb[0, p:] + gya[a] * cb[2, p:]
+                K[row:row + 6 - p, cells] = gxa[a] * cb[0, p:] + gya[a] * cb[2, p:]
             else:
-                K[row:row + 6 - p] = gya[a] * cb[1, p:] + gxa[a] * cb[2, p:]
+                K[row:row + 6 - p, cells] = gya[a] * cb[1, p:] + gxa[a] * cb[2, p:]
             row += 6 - p
-        return K
 
     def add_jacobian(self, A: PETSc.Mat, u: np.ndarray, d: np.ndarray | None) -> None:
         if self.split in ISOTROPIC_SPLITS:

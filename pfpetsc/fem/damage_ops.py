@@ -26,7 +26,6 @@ class DamageOperator:
         x = lm.cell_coords(lm.tri[self.cells])
         self.area, dN = p1_gradients(x)
         self.Kg = np.einsum("nia,nja->nij", dN, dN) * self.area[:, None, None]  # int grad.grad
-        self.M = self.area[:, None, None] * _MASS                                 # int N N
         self.Mrow = self.area / 3.0                                                 # int N_i
         self.dofs = space_d.cell_dofs(lm.tri[self.cells]).astype(INT)
         self.nloc = space_d.nlocal_dofs
@@ -40,6 +39,16 @@ class DamageOperator:
         else:
             raise ValueError(f"model.damage = {model!r}: must be AT2 or AT1")
 
+    @property
+    def M(self) -> np.ndarray:
+        """(n, 3, 3) int N_i N_j per cell; the kernels use area x _MASS instead (72 bytes
+        per cell less)."""
+        return self.area[:, None, None] * _MASS
+
+    def _mass(self, v: np.ndarray) -> np.ndarray:
+        """(n, 3) int N_i N_j v_j per cell."""
+        return (v @ _MASS) * self.area[:, None]
+
     def _coef(self):
         """Per-cell coefficients: mass (from w), gradient, constant source."""
         gl = self.Gc / self.cw
@@ -52,13 +61,13 @@ class DamageOperator:
         """(degraded positive elastic energy, fracture energy) of the local cells."""
         de = d[self.dofs]
         one = 1.0 - de
-        gint = np.einsum("ni,nij,nj->n", one, self.M, one) + k * self.area
+        gint = (np.einsum("ni,ni->n", one @ _MASS, one) + k) * self.area
         el = float(np.sum(psi * gint))
         gl = self.Gc / self.cw
         if self.w_lin:
             wint = np.einsum("ni,n->n", de, self.Mrow)
         else:
-            wint = np.einsum("ni,nij,nj->n", de, self.M, de)
+            wint = np.einsum("ni,ni->n", de @ _MASS, de) * self.area
         grad2 = np.einsum("ni,nij,nj->n", de, self.Kg, de)
         frac = float(np.sum(gl * (wint / self.ell + self.ell * grad2)))
         return el, frac
@@ -66,8 +75,8 @@ class DamageOperator:
     def gradient(self, d: np.ndarray, psi: np.ndarray) -> np.ndarray:
         de = d[self.dofs]
         cm, cg, c0 = self._coef()
-        grad = (-2.0 * psi[:, None] * np.einsum("nij,nj->ni", self.M, 1.0 - de)
-             + cm[:, None] * np.einsum("nij,nj->ni", self.M, de)
+        grad = (-2.0 * psi[:, None] * self._mass(1.0 - de)
+             + cm[:, None] * self._mass(de)
              + cg[:, None] * np.einsum("nij,nj->ni", self.Kg, de)
              + c0[:, None] * self.Mrow[:, None])
         return scatter_add(self.nloc, self.dofs, grad)
@@ -76,16 +85,17 @@ class DamageOperator:
         """The gradient of sum_T psi_T int_T g(d) (local dofs)."""
         de = d[self.dofs]
         return scatter_add(self.nloc, self.dofs,
-                           -2.0 * psi[:, None] * np.einsum("nij,nj->ni", self.M, 1.0 - de))
+                           -2.0 * psi[:, None] * self._mass(1.0 - de))
 
     def add_hessian(self, A: PETSc.Mat, psi: np.ndarray) -> None:
         cm, cg, _ = self._coef()
-        hess = (2.0 * psi + cm)[:, None, None] * self.M + cg[:, None, None] * self.Kg
+        hess = self.Kg * cg[:, None, None]
+        hess += ((2.0 * psi + cm) * self.area)[:, None, None] * _MASS
         self.scatter.add(A, hess)
 
     def rhs_history(self, psi: np.ndarray) -> np.ndarray:
         """Right-hand side of the linear AT2 equation: the gradient at d = 0, negated."""
         cm, cg, c0 = self._coef()
-        b = 2.0 * psi[:, None] * np.einsum("nij,nj->ni", self.M, np.ones((len(psi), 3))) \
+        b = 2.0 * psi[:, None] * self._mass(np.ones((len(psi), 3))) \
             - c0[:, None] * self.Mrow[:, None]
         return scatter_add(self.nloc, self.dofs, b)

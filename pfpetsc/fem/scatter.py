@@ -10,11 +10,13 @@ from ..capi import seqaij_values
 
 ADD = PETSc.InsertMode.ADD_VALUES
 INT = PETSc.IntType
+_CHUNK = 1 << 19      # entries per block of the in-place paths
 
 
 def add_element_matrices(A: PETSc.Mat, dofs: np.ndarray, K: np.ndarray) -> None:
     """One batched call; petsc4py 3.18 divides by the batch size, so skip empty batches."""
     if len(dofs):
+        dofs = np.ascontiguousarray(dofs)    # petsc4py takes C-ordered index arrays only
         A.setValuesLocalRCV(dofs, dofs, K.reshape(len(dofs), -1), addv=ADD)
 
 
@@ -135,7 +137,8 @@ class ElementScatter:
             w = np.ascontiguousarray(K).reshape(self.shape)
             summed = np.bincount(self.inv, weights=w, minlength=self.bins + 1)
             with seqaij_values(A, len(order)) as a:
-                np.add(a, summed[order], out=a)
+                for s in range(0, len(order), _CHUNK):    # no nnz-long gathered copy
+                    a[s:s + _CHUNK] += summed[order[s:s + _CHUNK]]
             return
         self._ensure_pattern()
         A.setValuesLocalCSR(self.indptr, self.cols, self.values(K), addv=ADD)
@@ -175,36 +178,53 @@ class ElementScatter:
         nloc = len(self.indptr) - 1
         if len(rmap) < nloc or len(cmap) < nloc:
             return None
+        rmap, cmap = rmap[:nloc], cmap[:nloc]
+        if not (_injective(rmap) and _injective(cmap)):
+            return None       # a map that joins dofs: setValues sums what lands together
         ai, aj = A.getRowIJ()
-        ncol = np.int64(A.getSize()[1])
-        mat_key = np.repeat(np.arange(len(ai) - 1, dtype=np.int64), np.diff(ai))
-        mat_key *= ncol
-        mat_key += aj
-        del aj
-        order = np.full(len(mat_key), self.bins, dtype=np.intp)
-        taken = np.zeros(len(mat_key), dtype=bool)
+        nrow, ncol = len(ai) - 1, np.int64(A.getSize()[1])
+        if rmap.max(initial=-1) >= nrow or cmap.max(initial=-1) >= ncol:
+            return None
+        local_row = np.full(nrow, -1, dtype=np.int64)     # A's row -> the local row
+        kept = np.flatnonzero(rmap >= 0)
+        local_row[rmap[kept]] = kept
+        del kept
+        order = np.full(len(aj), self.bins, dtype=np.intp)
         count = np.diff(self.indptr)
-        # a few million entries at a time: the transient arrays stay small next to the
-        # matrix (the first assembly of a 4M-cell run is not where its memory peaks)
-        step = max(1, (1 << 22) // max(1, int(count.max(initial=1))))
-        for r0 in range(0, nloc, step):
-            r1 = min(nloc, r0 + step)
-            e0, e1 = int(self.indptr[r0]), int(self.indptr[r1])
-            rows = np.repeat(np.arange(r0, r1), count[r0:r1])
-            gr = rmap[rows].astype(np.int64)
-            gc = cmap[self.cols[e0:e1]].astype(np.int64)
-            kept = (gr >= 0) & (gc >= 0)
-            key = gr[kept] * ncol + gc[kept]
-            pos = np.searchsorted(mat_key, key)
-            if np.any(pos >= len(mat_key)) or not np.array_equal(mat_key[np.minimum(
-                    pos, len(mat_key) - 1)], key):
+        # blocks of A's rows with the local entries that land there: the transient arrays
+        # stay a few MiB at any size (a whole-matrix key array was 0.85 KiB per cell, the
+        # first assembly's peak on an RVE; docs/rve.md)
+        step = max(1, _CHUNK // max(1, int(np.diff(ai).max(initial=1))))
+        for r0 in range(0, nrow, step):
+            r1 = min(nrow, r0 + step)
+            lr = local_row[r0:r1]
+            has = np.flatnonzero(lr >= 0)
+            rows, cnt = lr[has], count[lr[has]]
+            first = np.cumsum(cnt) - cnt
+            ent = np.arange(int(cnt.sum()), dtype=np.int64)
+            ent += np.repeat(self.indptr[rows] - first, cnt)   # the local CSR entries
+            key = np.repeat(has.astype(np.int64), cnt) * ncol
+            gc = cmap[self.cols[ent]]
+            ok = gc >= 0
+            key = key[ok] + gc[ok]
+            a0, a1 = int(ai[r0]), int(ai[r1])
+            akey = np.repeat(np.arange(r1 - r0, dtype=np.int64), np.diff(ai[r0:r1 + 1]))
+            akey *= ncol
+            akey += aj[a0:a1]
+            pos = np.searchsorted(akey, key)
+            if np.any(pos >= len(akey)) or not np.array_equal(
+                    akey[np.minimum(pos, len(akey) - 1)], key):
                 return None   # an entry A cannot hold: setValues would fail on it too
-            if np.any(taken[pos]) or len(np.unique(pos)) != len(pos):
-                return None   # a map that joins dofs: setValues sums what lands together
-            taken[pos] = True
-            src = np.arange(e0, e1) if self.src is None else self.src[e0:e1]
-            order[pos] = src[kept]
+            ent = ent[ok]
+            order[a0 + pos] = ent if self.src is None else self.src[ent]
         return order
+
+
+def _injective(m: np.ndarray) -> bool:
+    """No two entries of the map give the same (kept) global index."""
+    k = m[m >= 0]
+    return len(np.unique(k)) == len(k)
+
 
 def _unique_inplace(a: np.ndarray) -> np.ndarray:
     """np.unique(a), sorting `a` itself (np.unique sorts a copy: one array less at the

@@ -47,25 +47,18 @@ class FieldSpace:
         ncons = conmask.sum(axis=1)
         self.constrained = conmask
 
-        dm.setNumFields(1)
         sec = PETSc.Section().create(comm=dm.comm)
-        sec.setNumFields(1)
-        sec.setFieldName(0, name)
-        sec.setFieldComponents(0, ncomp)
         cs, ce = dm.getChart()
         sec.setChart(cs, ce)
         for v in np.nonzero(mask)[0]:
             p = int(v + vs)
             sec.setDof(p, ncomp)
-            sec.setFieldDof(p, 0, ncomp)
             if ncons[v]:
                 sec.setConstraintDof(p, int(ncons[v]))
-                sec.setFieldConstraintDof(p, 0, int(ncons[v]))
         sec.setUp()
         for v in np.nonzero(ncons)[0]:
             idx = np.nonzero(conmask[v])[0].astype(PETSc.IntType)
             sec.setConstraintIndices(int(v + vs), idx)
-            sec.setFieldConstraintIndices(int(v + vs), 0, idx)
         setter = getattr(dm, "setLocalSection", None) or dm.setSection
         setter(sec)
         self.dm = dm

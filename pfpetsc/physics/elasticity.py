@@ -377,14 +377,23 @@ def driving_energy(eps, lam, mu, split):
     """The energy that drives damage (n,): psi_plus, except for the hybrid split, where
     Ambati et al. (2015) allow no damage growth where psi_plus < psi_minus: the driving
     energy is 0 there (with a history field, the history then does not grow)."""
-    if split != "hybrid":
-        return psi_plus(eps, lam, mu, split)
+    _check_split(split)
     eps = _as_strain(eps)
     n = eps.shape[0]
     lam = _as_param(lam, n, "lam")
     mu = _as_param(mu, n, "mu")
-    pp, pm = _spectral_energies(eps[:, 0], eps[:, 1], 0.5 * eps[:, 2], lam, mu)
-    return np.where(pp < pm, 0.0, pp)
+    out = np.empty(n)
+    # in blocks, as bulk_response: the kernels' temporaries stay in cache, not per cell
+    for start in range(0, n, _BLOCK):
+        b = slice(start, start + _BLOCK)
+        lam_b, mu_b = (x if x.ndim == 0 else x[b] for x in (lam, mu))
+        if split != "hybrid":
+            out[b] = psi_plus(eps[b], lam_b, mu_b, split)
+        else:
+            e = eps[b]
+            pp, pm = _spectral_energies(e[:, 0], e[:, 1], 0.5 * e[:, 2], lam_b, mu_b)
+            out[b] = np.where(pp < pm, 0.0, pp)
+    return out
 
 
 def stress_zz(eps, lam, mu, g, split):
