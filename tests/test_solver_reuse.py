@@ -127,6 +127,71 @@ def test_element_scatter_drops_negative_dofs_like_set_values_local():
         ElementScatter(np.array([[3, 3, 2]]), 5, symmetric=True)
 
 
+@pytest.mark.parametrize("symmetric", [False, True])
+def test_element_scatter_adds_blocks_of_cells_like_the_whole_array(symmetric):
+    """add_blocks, with the cells in uneven blocks, gives the matrix of add: through
+    setValuesLocalCSR (not yet assembled), then in place; an empty block changes nothing."""
+    rng = np.random.default_rng(7)
+    n_cells, n = 11, 9
+    dofs = np.array([rng.choice(n, 3, replace=False) for _ in range(n_cells)])
+    dofs[2, 1] = dofs[6, 0] = -1                  # dropped entries on constrained dofs
+    dofs = dofs.astype(PETSc.IntType)
+    K = _sym(rng, n_cells, 3)
+    Kl = _upper(K) if symmetric else K
+    ref = _reference(dofs, K, n)
+    sc = ElementScatter(dofs, n, symmetric=symmetric)
+    cuts = [0, 4, 4, 5, 9, 11]
+
+    def blocks():
+        for a, b in zip(cuts[:-1], cuts[1:]):
+            c = slice(a, b)
+            yield c, (Kl[:, c] if symmetric else Kl[c])
+
+    A = PETSc.Mat().createAIJ([n, n], nnz=n, comm=PETSc.COMM_SELF)
+    lgm = PETSc.LGMap().create(np.arange(n, dtype=PETSc.IntType), comm=PETSc.COMM_SELF)
+    A.setLGMap(lgm, lgm)
+    sc.add_blocks(A, blocks())                    # not assembled: the general path
+    A.assemble()
+    assert A.handle not in sc._mat_orders
+    assert np.abs(ref).sum() > 0
+    assert np.allclose(_dense(A), ref, rtol=0, atol=1e-14)
+    A.zeroEntries()
+    sc.add_blocks(A, blocks())                    # assembled: in place
+    A.assemble()
+    assert sc._mat_order(A) is not None
+    assert np.allclose(_dense(A), ref, rtol=0, atol=1e-14)
+
+
+@pytest.mark.parametrize("split", ["spectral", "hybrid"])
+def test_bulk_jacobian_in_blocks_equals_the_whole_array_sum(split, monkeypatch):
+    """Above WHOLE_MAX_CELLS the bulk Jacobian is summed in blocks of cells: the same
+    matrix (to round-off) as the whole-array sum, for a split with element matrices
+    B^T C B and one with g K0."""
+    import pfpetsc.fem.assembly as asm
+    sc = params(**{"mesh.h_fine": 0.002, "mesh.h_coarse": 0.01, "model.split": split})
+    lm = mesh_of(sc)
+    P = cell_problem(lm, sc)
+    _smooth_damage(P, lm, 0.8)
+    b = P.bulk
+    assert b.split == split
+    u = np.random.default_rng(2).normal(scale=1e-3, size=b.nloc)
+    mats = []
+    for limit, block in ((10 ** 9, None), (0, 5)):
+        monkeypatch.setattr(asm, "WHOLE_MAX_CELLS", limit)
+        if block is not None:
+            monkeypatch.setattr(asm, "_CELL_BLOCK", block)
+        b._last = None
+        A = P.A.duplicate()
+        A.zeroEntries()
+        b.add_jacobian(A, u, P.d)
+        A.assemble()
+        mats.append(A)
+    ref = mats[0].norm()
+    assert ref > 0 and len(b.area) > 10 * 5
+    mats[1].axpy(-1.0, mats[0])
+    assert mats[1].norm() <= 1e-13 * ref
+
+
 def _reference(dofs, K, n):
     A = PETSc.Mat().createAIJ([n, n], nnz=n, comm=PETSc.COMM_SELF)
     lgm = PETSc.LGMap().create(np.arange(n, dtype=PETSc.IntType), comm=PETSc.COMM_SELF)

@@ -70,6 +70,11 @@ def _seam_strains(shift: np.ndarray, dN: np.ndarray):
 # splits whose tangent is g(d) C0 (isotropic degradation of the whole stiffness)
 ISOTROPIC_SPLITS = ("none", "hybrid")
 _CELL_BLOCK = 1 << 15      # cells per block of the element-matrix kernel
+# Above this many cells the Jacobian's element matrices are summed block by block
+# (ElementScatter.add_blocks): 168 bytes per cell less at the peak, about 5 % more time per
+# Jacobian (rve-tension, 200k cells). Below it, where memory is not what limits a run, the
+# whole-array sum.
+WHOLE_MAX_CELLS = 500_000
 
 
 class BulkOperator:
@@ -105,8 +110,6 @@ class BulkOperator:
         self.seam, self.E_seam = _seam_strains(x - lm.coords[lm.tri], dN)
         self.gx = np.ascontiguousarray(dN[:, :, 0].T)     # (3, n) dN_a/dx
         self.gy = np.ascontiguousarray(dN[:, :, 1].T)
-        self.gxa = self.gx * self.area                     # times the cell area
-        self.gya = self.gy * self.area
         # (6, n): [u0x, u0y, u1x, ...] per cell, component-major; `dofs` is its (n, 6) view
         self.dofsT = np.ascontiguousarray(space_u.cell_dofs(lm.tri).T, dtype=INT)
         self.nloc = space_u.nlocal_dofs
@@ -190,10 +193,12 @@ class BulkOperator:
 
     def _forces_of(self, s: np.ndarray, cells=slice(None)) -> np.ndarray:
         """(6, n) element forces area B^T s of per-cell stresses s (3, n)."""
-        gxa, gya = self.gxa[:, cells], self.gya[:, cells]
+        gx, gy = self.gx[:, cells], self.gy[:, cells]
+        # the area on the stresses (3 rows), not kept on the gradients (48 bytes per cell)
+        sa = s * self.area[cells]
         r = np.empty((6, s.shape[1]))
-        r[0::2] = gxa * s[0] + gya * s[2]
-        r[1::2] = gya * s[1] + gxa * s[2]
+        r[0::2] = gx * sa[0] + gy * sa[2]
+        r[1::2] = gy * sa[1] + gx * sa[2]
         return r
 
     # the macro strain of a periodic cell ----------------------------------------------------
@@ -237,41 +242,55 @@ class BulkOperator:
 
     def element_matrices(self, C: np.ndarray) -> np.ndarray:
         """Upper triangles of area B^T C B, (21, n) in np.triu_indices(6) order."""
-        n = len(self.area)
-        K = np.empty((21, n))
-        # blocks of cells: the (3, 6) products C B of a whole RVE would be 144 bytes per
-        # cell at the Jacobian's peak (docs/rve.md)
-        for s in range(0, n, _CELL_BLOCK):
-            self._element_matrices_into(K, C, slice(s, min(n, s + _CELL_BLOCK)))
+        K = np.empty((21, len(self.area)))
+        for cells in self._blocks():
+            K[:, cells] = self._element_matrices_of(C, cells)
         return K
 
-    def _element_matrices_into(self, K: np.ndarray, C: np.ndarray, cells: slice) -> None:
+    def _blocks(self):
+        n = len(self.area)
+        return (slice(s, min(n, s + _CELL_BLOCK)) for s in range(0, n, _CELL_BLOCK))
+
+    def _element_matrices_of(self, C: np.ndarray, cells: slice) -> np.ndarray:
+        """(21, m) upper triangles of the cells of a block: the (3, 6, m) products C B of a
+        whole RVE would be 144 bytes per cell at the Jacobian's peak (docs/rve.md)."""
         c = C[cells].transpose(1, 2, 0)             # (3, 3, m), symmetric
         gx, gy = self.gx[:, cells], self.gy[:, cells]
-        gxa, gya = self.gxa[:, cells], self.gya[:, cells]
+        area = self.area[cells]
+        gxa, gya = gx * area, gy * area             # per block: not kept per cell
         # CB[i][2b] and CB[i][2b+1]: row i of C times the x and y columns of B_b
         cb = np.empty((3, 6, c.shape[2]))
         for i in range(3):
             cb[i, 0::2] = c[i, 0] * gx + c[i, 2] * gy
             cb[i, 1::2] = c[i, 1] * gy + c[i, 2] * gx
+        K = np.empty((21, c.shape[2]))
         row = 0
         for p in range(6):
             a, comp = divmod(p, 2)
             # row p of B^T: x dof (dN_a/dx, 0, dN_a/dy), y dof (0, dN_a/dy, dN_a/dx)
             if comp == 0:
-                K[row:row + 6 - p, cells] = gxa[a] * cb[0, p:] + gya[a] * cb[2, p:]
+                K[row:row + 6 - p] = gxa[a] * cb[0, p:] + gya[a] * cb[2, p:]
             else:
-                K[row:row + 6 - p, cells] = gya[a] * cb[1, p:] + gxa[a] * cb[2, p:]
+                K[row:row + 6 - p] = gya[a] * cb[1, p:] + gxa[a] * cb[2, p:]
             row += 6 - p
+        return K
 
     def add_jacobian(self, A: PETSc.Mat, u: np.ndarray, d: np.ndarray | None) -> None:
         if self.split in ISOTROPIC_SPLITS:
             # the tangent is g C0 whatever u is: the element matrices g_e K0_e, with K0
             # computed once (168 bytes per cell) instead of B^T C B every time
-            self.scatter.add(A, self._k0() * self.degradation(d))
+            K0, g = self._k0(), self.degradation(d)
+            if len(self.area) <= WHOLE_MAX_CELLS:
+                self.scatter.add(A, K0 * g)
+            else:
+                self.scatter.add_blocks(A, ((c, K0[:, c] * g[c]) for c in self._blocks()))
             return
         _, C = self._stress_tangent(u, d)
-        self.scatter.add(A, self.element_matrices(C))
+        if len(self.area) <= WHOLE_MAX_CELLS:
+            self.scatter.add(A, self.element_matrices(C))
+        else:
+            self.scatter.add_blocks(A, ((c, self._element_matrices_of(C, c))
+                                        for c in self._blocks()))
 
     def _k0(self) -> np.ndarray:
         """Upper triangles of the undegraded element stiffness matrices, (21, n)."""

@@ -51,6 +51,7 @@ class ElementScatter:
         else:
             I, J = np.repeat(np.arange(m), m), np.tile(np.arange(m), m)
         self.shape = (len(I) * n,)
+        self.entries_per_cell, self.symmetric = len(I), symmetric
         # entries on a negative dof go to one extra bin, dropped after the sum: no gather
         # of the kept entries at every assembly
         keys, dropped = [], False
@@ -121,27 +122,55 @@ class ElementScatter:
     def values(self, K: np.ndarray) -> np.ndarray:
         """The summed CSR values of the local pattern (rows, then columns, ascending)."""
         self._ensure_pattern()
-        w = np.ascontiguousarray(K).reshape(self.shape)
-        summed = np.bincount(self.inv, weights=w, minlength=self.bins)
-        if self.src is None:
-            return summed[:self.nnz]
-        return summed[self.src]
+        return self._csr_values(self._summed_whole(K, self.bins))
 
     def add(self, A: PETSc.Mat, K: np.ndarray) -> None:
+        """Add the element matrices K (the layout of the class docstring) into A."""
+        self._add_summed(A, lambda nbins: self._summed_whole(K, nbins))
+
+    def add_blocks(self, A: PETSc.Mat, blocks) -> None:
+        """Add element matrices given per block of cells: `blocks` yields (cells, K_b),
+        cells a slice of the cells and K_b their matrices in this layout ((m(m+1)/2,
+        len) or (len, m, m)). The blocks are summed into one array of the pattern's
+        entries (np.add.at), so the whole K is never held: 168 bytes per cell less at the
+        Jacobian's peak for the bulk, for about 25 % more time in the sum (docs/rve.md)."""
+        def summed(nbins):
+            out = np.zeros(nbins)
+            for cells, Kb in blocks:
+                np.add.at(out, self._inv_of(cells), np.ascontiguousarray(Kb).ravel())
+            return out
+        self._add_summed(A, summed)
+
+    def _inv_of(self, cells: slice) -> np.ndarray:
+        """The summed pair of each element entry of `cells`, in the layout's order."""
+        m = self.entries_per_cell
+        if self.symmetric:
+            return self.inv.reshape(m, -1)[:, cells].ravel()
+        return self.inv.reshape(-1, m)[cells].ravel()
+
+    def _summed_whole(self, K: np.ndarray, nbins: int) -> np.ndarray:
+        w = np.ascontiguousarray(K).reshape(self.shape)
+        return np.bincount(self.inv, weights=w, minlength=nbins)
+
+    def _csr_values(self, summed: np.ndarray) -> np.ndarray:
+        return summed[:self.nnz] if self.src is None else summed[self.src]
+
+    def _add_summed(self, A: PETSc.Mat, summed_of) -> None:
+        """summed_of(nbins): the element entries summed per pair, `nbins` long."""
         if self.nnz == 0:
             return
         order = self._mat_order(A)
         if order is not None:
             # one rank: add straight into the matrix's value array, in its CSR order,
             # instead of setValuesLocalCSR (docs/bench/same_problem.md)
-            w = np.ascontiguousarray(K).reshape(self.shape)
-            summed = np.bincount(self.inv, weights=w, minlength=self.bins + 1)
+            summed = summed_of(self.bins + 1)
             with seqaij_values(A, len(order)) as a:
                 for s in range(0, len(order), _CHUNK):    # no nnz-long gathered copy
                     a[s:s + _CHUNK] += summed[order[s:s + _CHUNK]]
             return
         self._ensure_pattern()
-        A.setValuesLocalCSR(self.indptr, self.cols, self.values(K), addv=ADD)
+        A.setValuesLocalCSR(self.indptr, self.cols, self._csr_values(summed_of(self.bins)),
+                            addv=ADD)
 
     def _ensure_pattern(self) -> None:
         """The local CSR pattern (indptr, cols, src), dropped while every matrix in use
