@@ -55,3 +55,43 @@ def test_tiny_circles_far_apart_need_no_dense_grid():
 
 def test_empty_inputs():
     assert nearest_circle(np.zeros((0, 2)), np.array([[0.0, 0.0, 1.0]])).shape == (0,)
+
+
+def dense_periodic(points, circles, period):
+    """The former search of Simulation._nearest_fiber: every circle through its minimum
+    image, the signed distance to its surface, strict < (the lowest index on ties)."""
+    from pfpetsc.mesh.periodic import minimum_image
+    best = np.full(len(points), np.inf)
+    near = np.zeros(len(points), dtype=np.int64)
+    for k, c in enumerate(circles):
+        dist = np.linalg.norm(minimum_image(points - c[:2], period), axis=1) - c[2]
+        closer = dist < best
+        best[closer], near[closer] = dist[closer], k
+    return near
+
+
+@pytest.mark.parametrize("n,spread", [(1, 0.0), (9, 0.0), (150, 0.2)])
+def test_periodic_equals_the_minimum_image_search(n, spread):
+    """Points outside the circles of a periodic cell (as the damage dofs of an RVE): the
+    nearest circle through the lattice images is the one of the search over every circle's
+    minimum image; circles near and across the cell's edges included."""
+    from pfpetsc.mesh.from_arrays import nearest_circle_periodic
+    rng = np.random.default_rng(10 + n)
+    c = packing(rng, n, spread=spread)
+    side = int(np.ceil(np.sqrt(n)))
+    period = (3.2 * side, 3.2 * side)
+    c[:, :2] -= 1.0                       # some centres below 0: across the cell's edge
+    pts = rng.uniform(0.0, 1.0, (20000, 2)) * period
+    d = np.min(np.abs(np.hypot(pts[:, None, 0] - c[None, :, 0], pts[:, None, 1] - c[None, :, 1])
+                      - c[None, :, 2]), axis=1)
+    pts = pts[d > 1e-3]                   # outside the circles, as matrix vertices are
+    inside = np.hypot(pts[:, None, 0] - c[None, :, 0], pts[:, None, 1] - c[None, :, 1]) < c[None, :, 2]
+    pts = pts[~inside.any(axis=1)]
+    got = nearest_circle_periodic(pts, c, period)
+    ref = dense_periodic(pts, c, period)
+    assert len(pts) > 1000
+    assert np.array_equal(got, ref)
+    # near the edges, some points' nearest circle is through an image
+    plain = np.argmin([np.hypot(*(pts - ci[:2]).T) - ci[2] for ci in c], axis=0)
+    assert n == 1 or np.any(plain != ref)
+    assert np.array_equal(nearest_circle_periodic(pts, c, None), nearest_circle(pts, c))

@@ -227,6 +227,30 @@ def nearest_circle(points: np.ndarray, circles: np.ndarray, block: int = 4096) -
     return arg
 
 
+def nearest_circle_periodic(points: np.ndarray, circles: np.ndarray, period) -> np.ndarray:
+    """nearest_circle on a periodic cell (period (Lx, Ly), None: not periodic): the
+    distance to each circle through its nearest lattice image (as
+    periodic.minimum_image gives it), from the circles' 3 x 3 images. Points and centres
+    lie within a period of each other (a cell's points and its fibers), so the nearest
+    image is among them. Ties go to the lowest circle index, as without a period."""
+    circles = np.asarray(circles, dtype=np.float64).reshape(-1, 3)
+    if period is None or len(circles) == 0:
+        return nearest_circle(points, circles)
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    if len(points) == 0:
+        return np.full(0, -1, dtype=np.int64)
+    L = np.asarray(period, dtype=np.float64)
+    shifts = np.array([(i, j) for i in (-1, 0, 1) for j in (-1, 0, 1)], dtype=np.float64) * L
+    images = np.repeat(circles, len(shifts), axis=0)       # circle-major: k * 9 + image
+    images[:, :2] += np.tile(shifts, (len(circles), 1))
+    owner = np.repeat(np.arange(len(circles)), len(shifts))
+    # a nearest image is within half a period of its point in x and y: the others never win
+    lo, hi = points.min(axis=0) - 0.5 * L, points.max(axis=0) + 0.5 * L
+    keep = np.all((images[:, :2] >= lo) & (images[:, :2] <= hi), axis=1)
+    arg = nearest_circle(points, images[keep])
+    return np.where(arg >= 0, owner[keep][np.maximum(arg, 0)], -1)
+
+
 def _on_bounds(xy: np.ndarray, bounds, tol) -> np.ndarray:
     xmin, xmax, ymin, ymax = bounds
     return ((np.abs(xy[:, 0] - xmin) <= tol) | (np.abs(xy[:, 0] - xmax) <= tol)

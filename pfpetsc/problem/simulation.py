@@ -21,6 +21,7 @@ from petsc4py import PETSc
 from ..fem.constraints import cell_sets, periodic_sets, resolve
 from ..mesh.build import build_mesh
 from ..mesh.cell import geometry_of
+from ..mesh.from_arrays import nearest_circle_periodic
 from ..solvers.staggered import AlternateMinimisation
 from .damage import DamageProblem
 from .displacement import DisplacementProblem
@@ -360,15 +361,11 @@ class Simulation:
             return None
         D = self.dmg.D
         v = np.flatnonzero(D.vertex_mask)
-        x = self.lm.coords[v]
-        best = np.full(len(v), np.inf)
-        near = np.zeros(len(v), dtype=np.int64)
-        # one fiber at a time (set-up only): an RVE has hundreds, a (vertices x fibers)
-        # array would not fit
-        for k, f in enumerate(self.lm.fibers):
-            dist = np.linalg.norm(self.lm.min_image(x - np.array(f[:2])), axis=1) - f[2]
-            closer = dist < best
-            best[closer], near[closer] = dist[closer], k
+        # a grid search: the search over every fiber took 518 s of a 4M-cell RVE's set-up
+        # with 6000 fibers (docs/rve.md). Damage dofs lie outside the fibers, where the
+        # distance to a circle and its absolute value agree.
+        near = nearest_circle_periodic(self.lm.coords[v], np.asarray(self.lm.fibers)[:, :3],
+                                       self.lm.period)
         fiber = np.full(D.nlocal_dofs, -1, dtype=np.int64)
         fiber[D.vdof[v, 0]] = near
         return fiber
