@@ -185,9 +185,10 @@ def nearest_circle(points: np.ndarray, circles: np.ndarray, block: int = 4096) -
 
     Candidates are the centres in the 3 x 3 cells of a grid of side g = 2 max R around
     each point. A centre outside them is at least g away, so its circle is at least
-    g - max R = max R from the point: a best candidate below that (less a margin for the
-    rounding of the cell index) is the global minimum; the points whose best is not (none
-    on a fiber's interface) are searched over all circles, in blocks."""
+    g - max R from the point: a best candidate below that (less a margin for the rounding
+    of the cell index) is the global minimum. The points whose best is not (far from
+    every circle: in the gaps of a packing) get the same search on a grid twice as
+    coarse, up to 4 times, and the rest a search over all circles, in blocks."""
     points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
     circles = np.asarray(circles, dtype=np.float64).reshape(-1, 3)
     n = len(points)
@@ -196,6 +197,27 @@ def nearest_circle(points: np.ndarray, circles: np.ndarray, block: int = 4096) -
         return arg
     rmax = float(circles[:, 2].max())
     g = 2.0 * rmax if rmax > 0 else 1.0
+    unsure = np.arange(n)
+    for _ in range(5):
+        a, best = _grid_nearest(points[unsure], circles, g)
+        arg[unsure] = a
+        unsure = unsure[best >= (g - rmax) * (1.0 - 1e-9)]
+        if not len(unsure):
+            return arg
+        g *= 2.0
+    for s in range(0, len(unsure), block):
+        rows = unsure[s:s + block]
+        arg[rows] = np.argmin(_circle_distance(points[rows, None, :], circles[None, :, :]),
+                              axis=1)
+    return arg
+
+
+def _grid_nearest(points: np.ndarray, circles: np.ndarray, g: float):
+    """(index, distance) of the nearest circle among the centres in the 3 x 3 cells of a
+    grid of side g around each point (index -1, distance inf where there are none)."""
+    n = len(points)
+    arg = np.full(n, -1, dtype=np.int64)
+    best = np.full(n, np.inf)
     lo = np.minimum(circles[:, :2].min(axis=0), points.min(axis=0))
     cell_c = np.floor((circles[:, :2] - lo) / g).astype(np.int64) + 1
     cell_p = np.floor((points - lo) / g).astype(np.int64) + 1
@@ -204,7 +226,6 @@ def nearest_circle(points: np.ndarray, circles: np.ndarray, block: int = 4096) -
     order = np.argsort(key, kind="stable")
     sorted_key = key[order]
     per_cell = int(np.unique(sorted_key, return_counts=True)[1].max())  # not a dense grid
-    best = np.full(n, np.inf)
     for dx in (-1, 0, 1):
         for dy in (-1, 0, 1):
             q = (cell_p[:, 0] + dx) + width * (cell_p[:, 1] + dy)
@@ -219,12 +240,7 @@ def nearest_circle(points: np.ndarray, circles: np.ndarray, block: int = 4096) -
                 better = ok & ((d < best) | ((d == best) & (k < arg)))
                 best[better] = d[better]
                 arg[better] = k[better]
-    unsure = np.flatnonzero(best >= (g - rmax) * (1.0 - 1e-9))
-    for s in range(0, len(unsure), block):
-        rows = unsure[s:s + block]
-        arg[rows] = np.argmin(_circle_distance(points[rows, None, :], circles[None, :, :]),
-                              axis=1)
-    return arg
+    return arg, best
 
 
 def nearest_circle_periodic(points: np.ndarray, circles: np.ndarray, period) -> np.ndarray:
