@@ -74,10 +74,15 @@ def test_setup_memory_bench_reports_every_stage(tmp_path):
     import sys
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     r = subprocess.run([sys.executable, os.path.join(root, "scripts", "bench", "setup_memory.py"),
-                        "single-fiber", "mesh.h_fine=0.003", "--trace"],
+                        "single-fiber", "mesh.h_fine=0.003", "--trace", "--peaks"],
                        capture_output=True, text=True, cwd=tmp_path, timeout=300)
     assert r.returncode == 0, r.stderr
     lines = r.stdout.splitlines()
+    # --peaks: the methods' rises after the stages, each with a number
+    k = next(i for i, ln in enumerate(lines) if ln.startswith("high-water mark rises"))
+    rises = [ln.split() for ln in lines[k + 1:]]
+    assert all(len(x) == 2 and "." in x[0] and float(x[1]) >= 0.5 for x in rises)
+    lines = lines[:k]
     stages = [ln.split()[2] for ln in lines]
     assert stages[0] == "start" and stages[-2] == "Simulation" and stages[-1] == "first"
     order = ["build.generate", "build.split_interfaces", "build.distribute",

@@ -1,12 +1,15 @@
 """Resident memory after each set-up stage of a scene, and after its first step (1 rank).
 
-    python scripts/bench/setup_memory.py SCENE [key=value ...] [--trace] [--trim]
+    python scripts/bench/setup_memory.py SCENE [key=value ...] [--trace] [--trim] [--peaks]
 
 Wraps the set-up functions (mesh generation, splitting, distribution, spaces, the
 operators, the solvers) and prints, after each, the process's resident set (VmRSS), its
 high-water mark (VmHWM) and with --trace numpy's traced memory (current / peak,
 tracemalloc). --trim returns freed heap memory to the system after each stage
 (malloc_trim), which shows what a stage keeps rather than what the allocator retains.
+--peaks wraps the methods of the operators and problems for the first step and prints,
+per method, by how much the high-water mark rose while it ran (not counting the methods it
+called): where the peak is reached (docs/rve.md, "The first step's peak").
 PETSc's own allocations: add PETSC_OPTIONS="-malloc_view" (docs/rve.md).
 """
 from __future__ import annotations
@@ -54,10 +57,44 @@ class Stages:
         setattr(module, name, timed)
 
 
+class Rises:
+    """The rise of VmHWM inside each wrapped method, less its wrapped callees' rises."""
+
+    def __init__(self):
+        self.self_rise: dict = {}
+        self.stack = []      # [hwm at entry, callees' rise]
+
+    def wrap_class(self, cls) -> None:
+        for name, f in list(vars(cls).items()):
+            if name.startswith("__") or not callable(f) or isinstance(f, (staticmethod,
+                                                                          classmethod)):
+                continue
+            setattr(cls, name, self._wrapped(f, f"{cls.__name__}.{name}"))
+
+    def _wrapped(self, f, label):
+        def w(*a, **k):
+            self.stack.append([status_mib()["VmHWM"], 0.0])
+            try:
+                return f(*a, **k)
+            finally:
+                hwm0, inner = self.stack.pop()
+                rise = status_mib()["VmHWM"] - hwm0
+                self.self_rise[label] = self.self_rise.get(label, 0.0) + rise - inner
+                if self.stack:
+                    self.stack[-1][1] += rise
+        return w
+
+    def report(self) -> None:
+        print("high-water mark rises in the first step (MiB, each method less its callees):")
+        for label, r in sorted(self.self_rise.items(), key=lambda kv: -kv[1]):
+            if r >= 0.5:
+                print(f"  {label:50s} {r:8.0f}")
+
+
 def main(argv) -> int:
     flags = {a for a in argv if a.startswith("--")}
     args = [a for a in argv if not a.startswith("--")]
-    if not args or flags - {"--trace", "--trim"}:
+    if not args or flags - {"--trace", "--trim", "--peaks"}:
         print(__doc__, file=sys.stderr)
         return 2
     if "--trace" in flags:
@@ -80,9 +117,21 @@ def main(argv) -> int:
     st.report("start")
     sim = simm.Simulation(params)
     st.report("Simulation")
+    rises = None
+    if "--peaks" in flags:
+        import pfpetsc.fem.assembly as asm
+        import pfpetsc.fem.damage_ops as dops
+        import pfpetsc.fem.scatter as scatter
+        import pfpetsc.problem.damage as dmg
+        rises = Rises()
+        for cls in (disp.DisplacementProblem, dmg.DamageProblem, asm.BulkOperator,
+                    asm.CohesiveOperator, dops.DamageOperator, scatter.ElementScatter):
+            rises.wrap_class(cls)
     sim.disp.set_load(params.loading.initial_step)
     stats = sim.stag.solve()
     st.report(f"first step ({stats.staggered} staggered, {stats.newton} Newton)")
+    if rises is not None:
+        rises.report()
     return 0
 
 
