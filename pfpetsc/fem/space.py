@@ -47,6 +47,9 @@ class FieldSpace:
         ncons = conmask.sum(axis=1)
         self.constrained = conmask
 
+        # one field per DM, so the section has no field subsections: each of those, and
+        # its constraint part, is another chart over every plex point (edges included),
+        # 0.16 KiB per cell for the two spaces (docs/rve.md, "The first step's peak")
         sec = PETSc.Section().create(comm=dm.comm)
         cs, ce = dm.getChart()
         sec.setChart(cs, ce)
