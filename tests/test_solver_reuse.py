@@ -164,10 +164,11 @@ def test_element_scatter_adds_blocks_of_cells_like_the_whole_array(symmetric):
 
 @pytest.mark.parametrize("split", ["spectral", "hybrid"])
 def test_bulk_jacobian_in_blocks_equals_the_whole_array_sum(split, monkeypatch):
-    """Above WHOLE_MAX_CELLS the bulk Jacobian is summed in blocks of cells: the same
+    """Above LARGE_CELLS the bulk Jacobian is summed in blocks of cells: the same
     matrix (to round-off) as the whole-array sum, for a split with element matrices
     B^T C B and one with g K0."""
     import pfpetsc.fem.assembly as asm
+    import pfpetsc.fem.scatter as scatter_mod
     sc = params(**{"mesh.h_fine": 0.002, "mesh.h_coarse": 0.01, "model.split": split})
     lm = mesh_of(sc)
     P = cell_problem(lm, sc)
@@ -177,7 +178,7 @@ def test_bulk_jacobian_in_blocks_equals_the_whole_array_sum(split, monkeypatch):
     u = np.random.default_rng(2).normal(scale=1e-3, size=b.nloc)
     mats = []
     for limit, block in ((10 ** 9, None), (0, 5)):
-        monkeypatch.setattr(asm, "WHOLE_MAX_CELLS", limit)
+        monkeypatch.setattr(scatter_mod, "LARGE_CELLS", limit)
         if block is not None:
             monkeypatch.setattr(asm, "_CELL_BLOCK", block)
         b._last = None
@@ -226,9 +227,10 @@ def test_element_scatter_adds_in_place_on_its_own_pattern(symmetric, chunk, monk
     matrix is rebuilt after the change (the restored array marks it changed). Through a
     map that permutes and drops dofs, into a larger pattern, too. With chunk=1 the order
     is found one matrix row at a time and added one entry at a time."""
-    if chunk is not None:
+    if chunk is not None:            # and the large-scatter paths (int32 order)
         import pfpetsc.fem.scatter as scatter_mod
         monkeypatch.setattr(scatter_mod, "_CHUNK", chunk)
+        monkeypatch.setattr(scatter_mod, "LARGE_CELLS", 0)
     dofs = np.array([[0, 1, -1], [1, 2, 3], [-1, 4, 0], [3, 4, 2]], dtype=PETSc.IntType)
     K = _sym(np.random.default_rng(1), 4, 3)
     Kl = _upper(K) if symmetric else K
@@ -238,6 +240,8 @@ def test_element_scatter_adds_in_place_on_its_own_pattern(symmetric, chunk, monk
     sc.add(A, Kl)
     A.assemble()
     assert sc._mat_order(A) is not None
+    # int32 (4 bytes per matrix entry) on a large scatter only
+    assert sc._mat_order(A).dtype == (np.int32 if chunk == 1 else np.intp)
     assert sc.cols is None               # the order replaced the local CSR
     assert np.allclose(_dense(A), ref, rtol=0, atol=1e-14)
     sc.add(A, Kl)                        # ADD_VALUES: twice the matrix

@@ -70,11 +70,6 @@ def _seam_strains(shift: np.ndarray, dN: np.ndarray):
 # splits whose tangent is g(d) C0 (isotropic degradation of the whole stiffness)
 ISOTROPIC_SPLITS = ("none", "hybrid")
 _CELL_BLOCK = 1 << 15      # cells per block of the element-matrix kernel
-# Above this many cells the Jacobian's element matrices are summed block by block
-# (ElementScatter.add_blocks): 168 bytes per cell less at the peak, about 5 % more time per
-# Jacobian (rve-tension, 200k cells). Below it, where memory is not what limits a run, the
-# whole-array sum.
-WHOLE_MAX_CELLS = 500_000
 
 
 class BulkOperator:
@@ -280,13 +275,13 @@ class BulkOperator:
             # the tangent is g C0 whatever u is: the element matrices g_e K0_e, with K0
             # computed once (168 bytes per cell) instead of B^T C B every time
             K0, g = self._k0(), self.degradation(d)
-            if len(self.area) <= WHOLE_MAX_CELLS:
+            if not self.scatter.large:           # else summed by blocks (LARGE_CELLS)
                 self.scatter.add(A, K0 * g)
             else:
                 self.scatter.add_blocks(A, ((c, K0[:, c] * g[c]) for c in self._blocks()))
             return
         _, C = self._stress_tangent(u, d)
-        if len(self.area) <= WHOLE_MAX_CELLS:
+        if not self.scatter.large:
             self.scatter.add(A, self.element_matrices(C))
         else:
             self.scatter.add_blocks(A, ((c, self._element_matrices_of(C, c))

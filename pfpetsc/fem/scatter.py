@@ -11,6 +11,12 @@ from ..capi import seqaij_values
 ADD = PETSc.InsertMode.ADD_VALUES
 INT = PETSc.IntType
 _CHUNK = 1 << 19      # entries per block of the in-place paths
+# Above this many cells a scatter trades time for memory, where memory is what limits a
+# run: the bulk sums its element matrices block by block (add_blocks; 168 bytes per cell
+# less at the Jacobian's peak, about 5 % more time per Jacobian) and the in-place order is
+# int32 (4 bytes per matrix entry less, 0.12 KiB per cell for the bulk; its gathers take
+# about 45 % longer). Measured on rve-tension, docs/rve.md ("The first step's peak").
+LARGE_CELLS = 500_000
 
 
 def add_element_matrices(A: PETSc.Mat, dofs: np.ndarray, K: np.ndarray) -> None:
@@ -51,7 +57,7 @@ class ElementScatter:
         else:
             I, J = np.repeat(np.arange(m), m), np.tile(np.arange(m), m)
         self.shape = (len(I) * n,)
-        self.entries_per_cell, self.symmetric = len(I), symmetric
+        self.entries_per_cell, self.symmetric, self.ncells = len(I), symmetric, n
         # entries on a negative dof go to one extra bin, dropped after the sum: no gather
         # of the kept entries at every assembly
         keys, dropped = [], False
@@ -128,12 +134,17 @@ class ElementScatter:
         """Add the element matrices K (the layout of the class docstring) into A."""
         self._add_summed(A, lambda nbins: self._summed_whole(K, nbins))
 
+    @property
+    def large(self) -> bool:
+        """More than LARGE_CELLS cells: the memory-saving paths."""
+        return self.ncells > LARGE_CELLS
+
     def add_blocks(self, A: PETSc.Mat, blocks) -> None:
         """Add element matrices given per block of cells: `blocks` yields (cells, K_b),
         cells a slice of the cells and K_b their matrices in this layout ((m(m+1)/2,
         len) or (len, m, m)). The blocks are summed into one array of the pattern's
         entries (np.add.at), so the whole K is never held: 168 bytes per cell less at the
-        Jacobian's peak for the bulk, for about 25 % more time in the sum (docs/rve.md)."""
+        Jacobian's peak for the bulk, for about 25 % more time in the sum (LARGE_CELLS)."""
         def summed(nbins):
             out = np.zeros(nbins)
             for cells, Kb in blocks:
@@ -218,7 +229,9 @@ class ElementScatter:
         kept = np.flatnonzero(rmap >= 0)
         local_row[rmap[kept]] = kept
         del kept
-        order = np.full(len(aj), self.bins, dtype=np.intp)
+        # int32 on a large scatter (LARGE_CELLS), where the pairs fit
+        small = self.large and self.bins < np.iinfo(np.int32).max
+        order = np.full(len(aj), self.bins, dtype=np.int32 if small else np.intp)
         count = np.diff(self.indptr)
         # blocks of A's rows with the local entries that land there: the transient arrays
         # stay a few MiB at any size (a whole-matrix key array was 0.85 KiB per cell, the
