@@ -59,18 +59,82 @@ def _seqaij_array():
 
 
 @contextlib.contextmanager
-def seqaij_values(A: PETSc.Mat, nnz: int):
-    """The `nnz` values of an assembled SeqAIJ matrix, in its CSR order, as a writable
-    numpy view for the duration of the block (MatSeqAIJGetArray). Leaving the block
-    restores the array, which marks the matrix as changed for its preconditioners."""
+def seqaij_values(A: PETSc.Mat | int, nnz: int):
+    """The `nnz` values of an assembled SeqAIJ matrix (a Mat or a handle: a block of an
+    MPIAIJ one, `mpiaij_blocks`), in its CSR order, as a writable numpy view for the
+    duration of the block (MatSeqAIJGetArray). Leaving the block restores the array, which
+    marks the matrix as changed for its preconditioners."""
     get, restore = _seqaij_array()
     ptr = ctypes.c_void_p()
-    err = get(ctypes.c_void_p(A.handle), ctypes.byref(ptr))
+    handle = A if isinstance(A, int) else A.handle
+    err = get(ctypes.c_void_p(handle), ctypes.byref(ptr))
     if err:
         raise PETSc.Error(err)
     try:
         yield np.ctypeslib.as_array((ctypes.c_double * nnz).from_address(ptr.value))
     finally:
-        err = restore(ctypes.c_void_p(A.handle), ctypes.byref(ptr))
+        err = restore(ctypes.c_void_p(handle), ctypes.byref(ptr))
         if err:
             raise PETSc.Error(err)
+
+
+def _check(err: int) -> None:
+    if err:
+        raise PETSc.Error(err)
+
+
+@functools.lru_cache(maxsize=None)
+def _fn(name: str, *argtypes):
+    f = getattr(_libpetsc(), name)
+    f.argtypes = list(argtypes)
+    f.restype = ctypes.c_int
+    return f
+
+
+_P = ctypes.c_void_p
+_PP = ctypes.POINTER(ctypes.c_void_p)
+
+
+def mpiaij_blocks(A: PETSc.Mat) -> tuple[int, int, np.ndarray]:
+    """MatMPIAIJGetSeqAIJ: the handles of an MPIAIJ matrix's diagonal and off-diagonal
+    SeqAIJ blocks (owned by A, valid while its nonzero pattern stays: `nonzero_state`)
+    and a copy of the global column of each of the off-diagonal block's columns."""
+    ad, ao, cmap = _P(), _P(), _P()
+    _check(_fn("MatMPIAIJGetSeqAIJ", _P, _PP, _PP, _PP)(
+        _P(A.handle), ctypes.byref(ad), ctypes.byref(ao), ctypes.byref(cmap)))
+    m, n = _INT(), _INT()
+    _check(_fn("MatGetSize", _P, ctypes.POINTER(_INT), ctypes.POINTER(_INT))(
+        ao, ctypes.byref(m), ctypes.byref(n)))
+    garray = np.zeros(0, dtype=PETSc.IntType)
+    if n.value and cmap.value:
+        garray = np.ctypeslib.as_array((_INT * n.value).from_address(cmap.value)).copy()
+    return ad.value, ao.value, garray
+
+
+def seqaij_row_ij(handle: int) -> tuple[np.ndarray, np.ndarray]:
+    """Copies of a SeqAIJ matrix's row pointers and column indices (MatGetRowIJ, no
+    shift, rows not compressed into inodes)."""
+    n, ia, ja, done = _INT(), _P(), _P(), ctypes.c_int()
+    args = (_P(handle), _INT(0), ctypes.c_int(0), ctypes.c_int(0), ctypes.byref(n),
+            ctypes.byref(ia), ctypes.byref(ja), ctypes.byref(done))
+    types = (_P, _INT, ctypes.c_int, ctypes.c_int, ctypes.POINTER(_INT), _PP, _PP,
+             ctypes.POINTER(ctypes.c_int))
+    _check(_fn("MatGetRowIJ", *types)(*args))
+    if not done.value:
+        raise PETSc.Error(56)   # PETSC_ERR_SUP: no row structure to give
+    try:
+        ai = np.ctypeslib.as_array((_INT * (n.value + 1)).from_address(ia.value)).copy()
+        nnz = int(ai[-1])
+        aj = (np.ctypeslib.as_array((_INT * nnz).from_address(ja.value)).copy() if nnz
+              else np.zeros(0, dtype=PETSc.IntType))
+    finally:
+        _check(_fn("MatRestoreRowIJ", *types)(*args))
+    return ai, aj
+
+
+def nonzero_state(A: PETSc.Mat) -> int:
+    """MatGetNonzeroState: changes whenever the matrix's nonzero pattern changes."""
+    state = ctypes.c_int64()
+    _check(_fn("MatGetNonzeroState", _P, ctypes.POINTER(ctypes.c_int64))(
+        _P(A.handle), ctypes.byref(state)))
+    return state.value

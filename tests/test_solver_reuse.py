@@ -241,7 +241,7 @@ def test_element_scatter_adds_in_place_on_its_own_pattern(symmetric, chunk, monk
     A.assemble()
     assert sc._mat_order(A) is not None
     # int32 (4 bytes per matrix entry) on a large scatter only
-    assert sc._mat_order(A).dtype == (np.int32 if chunk == 1 else np.intp)
+    assert sc._mat_order(A).orders[0].dtype == (np.int32 if chunk == 1 else np.intp)
     assert sc.cols is None               # the order replaced the local CSR
     assert np.allclose(_dense(A), ref, rtol=0, atol=1e-14)
     sc.add(A, Kl)                        # ADD_VALUES: twice the matrix
@@ -697,3 +697,63 @@ def test_element_scatter_builds_within_a_kib_per_cell():
     for r in (0, 2 * nx * nx // 2 + 1, 2 * nx * nx - 1):   # sorted, unique columns
         cols = sc.cols[sc.indptr[r]:sc.indptr[r + 1]]
         assert np.all(np.diff(cols) > 0) and r in cols
+
+
+def _mpi_sum(value) -> int:
+    from mpi4py import MPI
+    return MPI.COMM_WORLD.allreduce(int(value))
+
+
+@pytest.mark.mpi
+@pytest.mark.parametrize("split", ["spectral", "hybrid"])
+def test_jacobians_in_place_on_every_rank_equal_the_general_path(split):
+    """On any number of ranks the u-Jacobian of a cell with cohesive cells and the damage
+    Hessian are added in place (on several ranks into the MPIAIJ's diagonal and
+    off-diagonal blocks, the rows other ranks own through setValues) and equal the
+    matrices of setValuesLocalCSR; adding twice gives twice the matrix (ADD kept)."""
+    from pfpetsc.problem.simulation import Simulation
+    sim = Simulation(params(**{"mesh.h_fine": 0.002, "mesh.h_coarse": 0.01,
+                               "model.split": split, "output.fields": False}))
+    P, lm = sim.disp, sim.disp.lm
+    _smooth_damage(P, lm, 0.8)
+    x = P.A.createVecRight()
+    rng = np.random.default_rng(3 + PETSc.COMM_WORLD.getRank())
+    x.setArray(rng.normal(scale=1e-4, size=x.getLocalSize()))
+    for _ in range(2):                   # the first assembly decides, the second writes
+        P.jacobian(x, P.A)
+    sc = P.bulk.scatter
+    plan = sc._mat_order(P.A)
+    assert plan is not None and sc.cols is None
+    nranks = PETSc.COMM_WORLD.getSize()
+    assert len(plan.orders) == (1 if nranks == 1 else 2)
+    if nranks > 1:                       # rows owned elsewhere exist and are sent
+        assert _mpi_sum(plan.ghost is not None) > 0
+    general = P.A.duplicate()
+    general.zeroEntries()
+    sc._mat_orders[general.handle] = (general, None)     # the setValues path
+    P.jacobian(x, general)
+    ref = general.norm()
+    assert ref > 0
+    general.axpy(-1.0, P.A)
+    assert general.norm() <= 1e-13 * ref
+    twice = P.A.duplicate(copy=True)
+    P.bulk.add_jacobian(twice, P.u, P.d)                 # in place, on top of J
+    P.coh.add_jacobian(twice, P.u, P.d, P.broken, P.closed)
+    twice.assemble()
+    twice.axpy(-2.0, P.A)
+    assert sc._mat_order(twice) is not None
+    assert twice.norm() <= 1e-13 * ref
+    D = sim.dmg
+    D._psi = rng.uniform(0.0, 1.0, size=len(D.cells))
+    for _ in range(2):
+        D.hessian(D.x, D.A)
+    assert D.op.scatter._mat_order(D.A) is not None
+    general = D.A.duplicate()
+    general.zeroEntries()
+    D.op.scatter._mat_orders[general.handle] = (general, None)
+    D.op.add_hessian(general, D._psi)
+    general.assemble()
+    ref = general.norm()
+    assert ref > 0
+    general.axpy(-1.0, D.A)
+    assert general.norm() <= 1e-13 * ref

@@ -1,12 +1,13 @@
 """Element matrices into PETSc matrices: per element (`add_element_matrices`) or through a
 local CSR pattern computed once (`ElementScatter`), written in place into the matrix's
-value array on one rank."""
+value arrays (one SeqAIJ, or an MPIAIJ's two blocks and the rows other ranks own through
+setValues)."""
 from __future__ import annotations
 
 import numpy as np
 from petsc4py import PETSc
 
-from ..capi import seqaij_values
+from ..capi import mpiaij_blocks, nonzero_state, seqaij_row_ij, seqaij_values
 
 ADD = PETSc.InsertMode.ADD_VALUES
 INT = PETSc.IntType
@@ -170,14 +171,21 @@ class ElementScatter:
         """summed_of(nbins): the element entries summed per pair, `nbins` long."""
         if self.nnz == 0:
             return
-        order = self._mat_order(A)
-        if order is not None:
-            # one rank: add straight into the matrix's value array, in its CSR order,
-            # instead of setValuesLocalCSR (docs/bench/same_problem.md)
+        plan = self._mat_order(A)
+        if plan is not None:
+            # add straight into the matrix's value arrays, in their CSR order, instead of
+            # setValuesLocalCSR (docs/bench/same_problem.md); the rows other ranks own go
+            # through setValues, and A's assembly sends them
             summed = summed_of(self.bins + 1)
-            with seqaij_values(A, len(order)) as a:
-                for s in range(0, len(order), _CHUNK):    # no nnz-long gathered copy
-                    a[s:s + _CHUNK] += summed[order[s:s + _CHUNK]]
+            for handle, order in zip(plan.handles(A), plan.orders):
+                if len(order) == 0:
+                    continue
+                with seqaij_values(handle, len(order)) as a:
+                    for s in range(0, len(order), _CHUNK):    # no nnz-long gathered copy
+                        a[s:s + _CHUNK] += summed[order[s:s + _CHUNK]]
+            if plan.ghost is not None:
+                indptr, cols, src = plan.ghost
+                A.setValuesLocalCSR(indptr, cols, summed[src], addv=ADD)
             return
         self._ensure_pattern()
         A.setValuesLocalCSR(self.indptr, self.cols, self._csr_values(summed_of(self.bins)),
@@ -189,31 +197,31 @@ class ElementScatter:
         if self.cols is None:
             self._build(*self._args)
 
-    def _mat_order(self, A: PETSc.Mat) -> np.ndarray | None:
-        """For an assembled SeqAIJ matrix whose pattern holds every kept entry of this one
-        (through A's local-to-global maps, which drop the entries they map to -1), the
-        summed pair of each of A's stored entries, in A's CSR order; `bins` (a bin no
-        element entry goes to, zero) where A has an entry this pattern lacks. None for
-        any other matrix: the general path. Decided once per matrix."""
-        if A.getType() != PETSc.Mat.Type.SEQAIJ:
+    def _mat_order(self, A: PETSc.Mat) -> "InPlace | None":
+        """For an assembled AIJ matrix whose pattern holds every kept entry of this one
+        (through A's local-to-global maps, which drop the entries they map to -1), where
+        each summed pair goes in A's value arrays (InPlace). None for any other matrix:
+        the general path. Decided once per matrix, and again if its pattern changed."""
+        if A.getType() not in (PETSc.Mat.Type.SEQAIJ, PETSc.Mat.Type.MPIAIJ):
             return None
         known = self._mat_orders.get(A.handle)
         # the matrix it was decided for, kept alive here: a destroyed one has handle 0, so
         # a new matrix at the same address is decided afresh
-        if known is not None and known[0].handle == A.handle:
+        if known is not None and known[0].handle == A.handle and (
+                known[1] is None or known[1].state == nonzero_state(A)):
             return known[1]
         if not A.assembled:
             return None       # not decided yet: its pattern is not final
         self._ensure_pattern()
-        order = self._order_in(A)
-        self._mat_orders[A.handle] = (A, order)
+        plan = self._plan_in(A)
+        self._mat_orders[A.handle] = (A, plan)
         if all(o is not None and m.handle == h for h, (m, o) in self._mat_orders.items()):
             # the local CSR is not needed while only these matrices are assembled into:
             # the order replaces it (about the same memory for u, 0.17 KiB per cell)
             self.indptr = self.cols = self.src = None
-        return order
+        return plan
 
-    def _order_in(self, A: PETSc.Mat) -> np.ndarray | None:
+    def _plan_in(self, A: PETSc.Mat) -> "InPlace | None":
         rmap, cmap = (m.getIndices() for m in A.getLGMap())
         nloc = len(self.indptr) - 1
         if len(rmap) < nloc or len(cmap) < nloc:
@@ -221,14 +229,50 @@ class ElementScatter:
         rmap, cmap = rmap[:nloc], cmap[:nloc]
         if not (_injective(rmap) and _injective(cmap)):
             return None       # a map that joins dofs: setValues sums what lands together
-        ai, aj = A.getRowIJ()
-        nrow, ncol = len(ai) - 1, np.int64(A.getSize()[1])
+        nrow, ncol = A.getSize()
         if rmap.max(initial=-1) >= nrow or cmap.max(initial=-1) >= ncol:
             return None
-        local_row = np.full(nrow, -1, dtype=np.int64)     # A's row -> the local row
-        kept = np.flatnonzero(rmap >= 0)
-        local_row[rmap[kept]] = kept
-        del kept
+        r0, r1 = A.getOwnershipRange()
+        c0, c1 = A.getOwnershipRangeColumn()
+        owned = (rmap >= r0) & (rmap < r1)
+        local_row = np.full(r1 - r0, -1, dtype=np.int64)   # A's owned row -> local row
+        local_row[rmap[owned] - r0] = np.flatnonzero(owned)
+        if A.getType() == PETSc.Mat.Type.SEQAIJ:
+            blocks = [(A.getRowIJ, ncol, lambda gc: gc)]
+        else:
+            # the diagonal block's columns are A's owned ones less c0; the off-diagonal
+            # block's are numbered in the order of their global columns (garray)
+            ad, ao, garray = mpiaij_blocks(A)
+
+            def diagonal(gc):
+                return np.where((gc >= c0) & (gc < c1), gc - c0, -1)
+
+            def off_diagonal(gc):
+                out = np.full(len(gc), -1, dtype=np.int64)
+                there = (gc >= 0) & ((gc < c0) | (gc >= c1))
+                pos = np.searchsorted(garray, gc[there])
+                if np.any(pos >= len(garray)) or not np.array_equal(
+                        garray[np.minimum(pos, len(garray) - 1)], gc[there]):
+                    return None   # a column A cannot hold
+                out[there] = pos
+                return out
+            blocks = [(lambda: seqaij_row_ij(ad), c1 - c0, diagonal),
+                      (lambda: seqaij_row_ij(ao), len(garray), off_diagonal)]
+        orders = []
+        for row_ij, nbcol, block_col in blocks:
+            ai, aj = row_ij()
+            order = self._block_order(ai, aj, local_row, cmap, np.int64(nbcol), block_col)
+            if order is None:
+                return None
+            orders.append(order)
+            del ai, aj
+        return InPlace(orders, self._ghost_rows((rmap >= 0) & ~owned), nonzero_state(A))
+
+    def _block_order(self, ai, aj, local_row, cmap, ncol, block_col):
+        """The summed pair of each stored entry of one SeqAIJ block (CSR ai, aj), whose
+        row i is the local row local_row[i] (-1: none) and whose column of a global
+        column gc is block_col(gc) (-1: another block's; None: no block holds it)."""
+        nrow = len(ai) - 1
         # int32 on a large scatter (LARGE_CELLS), where the pairs fit
         small = self.large and self.bins < np.iinfo(np.int32).max
         order = np.full(len(aj), self.bins, dtype=np.int32 if small else np.intp)
@@ -246,9 +290,11 @@ class ElementScatter:
             ent = np.arange(int(cnt.sum()), dtype=np.int64)
             ent += np.repeat(self.indptr[rows] - first, cnt)   # the local CSR entries
             key = np.repeat(has.astype(np.int64), cnt) * ncol
-            gc = cmap[self.cols[ent]]
-            ok = gc >= 0
-            key = key[ok] + gc[ok]
+            bc = block_col(cmap[self.cols[ent]])
+            if bc is None:
+                return None
+            ok = bc >= 0
+            key = key[ok] + bc[ok]
             a0, a1 = int(ai[r0]), int(ai[r1])
             akey = np.repeat(np.arange(r1 - r0, dtype=np.int64), np.diff(ai[r0:r1 + 1]))
             akey *= ncol
@@ -260,6 +306,37 @@ class ElementScatter:
             ent = ent[ok]
             order[a0 + pos] = ent if self.src is None else self.src[ent]
         return order
+
+    def _ghost_rows(self, ghost: np.ndarray):
+        """The local CSR (indptr, cols, summed pair) of the local rows in `ghost` (rows
+        other ranks own), the others empty; None if there are none."""
+        rows = np.flatnonzero(ghost)
+        if len(rows) == 0:
+            return None
+        count = np.diff(self.indptr)
+        cnt = np.where(ghost, count, 0)
+        indptr = np.concatenate([[0], np.cumsum(cnt)]).astype(INT)
+        c = count[rows]
+        ent = np.arange(int(c.sum()), dtype=np.int64)
+        ent += np.repeat(self.indptr[rows] - (np.cumsum(c) - c), c)
+        return indptr, self.cols[ent].copy(), (ent if self.src is None else self.src[ent])
+
+
+class InPlace:
+    """Where one scatter's summed pairs go in one matrix's value arrays: for each SeqAIJ
+    block of it (the matrix itself on one rank, its diagonal and off-diagonal blocks on
+    several), the pair of each stored entry (a zero bin where none lands); the local CSR
+    of the rows other ranks own (`ghost`, added through setValues), and the matrix's
+    nonzero state when this was decided (a new pattern is decided afresh)."""
+
+    def __init__(self, orders: list, ghost, state: int):
+        self.orders = orders
+        self.ghost = ghost
+        self.state = state
+
+    def handles(self, A: PETSc.Mat) -> list:
+        """The blocks' handles, looked up at every use (the MPIAIJ's own)."""
+        return [A.handle] if len(self.orders) == 1 else list(mpiaij_blocks(A)[:2])
 
 
 def _injective(m: np.ndarray) -> bool:

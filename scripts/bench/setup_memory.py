@@ -1,6 +1,11 @@
-"""Resident memory after each set-up stage of a scene, and after its first step (1 rank).
+"""Resident memory after each set-up stage of a scene, and after its first step.
 
     python scripts/bench/setup_memory.py SCENE [key=value ...] [--trace] [--trim] [--peaks]
+    mpirun -n 2 python scripts/bench/setup_memory.py SCENE ...
+
+On several ranks every rank prints its own lines, prefixed "[rank]" (some stages run on
+rank 0 alone), and after the first step the ranks' resident sets and high-water marks with
+their sums.
 
 Wraps the set-up functions (mesh generation, splitting, distribution, spaces, the
 operators, the solvers) and prints, after each, the process's resident set (VmRSS), its
@@ -31,7 +36,8 @@ def status_mib() -> dict:
 
 
 class Stages:
-    def __init__(self, trim: bool):
+    def __init__(self, trim: bool, rank: int = 0, size: int = 1):
+        self.prefix = f"[{rank}] " if size > 1 else ""
         self.t0 = time.perf_counter()
         self.last = status_mib()["VmRSS"]
         self.libc = ctypes.CDLL("libc.so.6") if trim else None
@@ -43,7 +49,7 @@ class Stages:
         if tracemalloc.is_tracing():
             cur, peak = tracemalloc.get_traced_memory()
             name = f"{name} [numpy {cur / 2**20:.0f} / peak {peak / 2**20:.0f} MiB]"
-        print(f"{time.perf_counter() - self.t0:7.1f} s  {name:60s} RSS {r['VmRSS']:8.0f} MiB "
+        print(f"{self.prefix}{time.perf_counter() - self.t0:7.1f} s  {name:60s} RSS {r['VmRSS']:8.0f} MiB "
               f"({r['VmRSS'] - self.last:+7.0f})  HWM {r['VmHWM']:8.0f}", flush=True)
         self.last = r["VmRSS"]
 
@@ -104,7 +110,9 @@ def main(argv) -> int:
     import pfpetsc.problem.simulation as simm
     from pfpetsc.scene import load_scene
     from pfpetsc.scene.params import Params
-    st = Stages("--trim" in flags)
+    from mpi4py import MPI
+    comm = MPI.COMM_WORLD
+    st = Stages("--trim" in flags, comm.rank, comm.size)
     for name in ("generate", "split_interfaces", "renumber_split_mesh", "identify",
                  "distribute"):
         st.wrap(build, name)
@@ -132,6 +140,12 @@ def main(argv) -> int:
     st.report(f"first step ({stats.staggered} staggered, {stats.newton} Newton)")
     if rises is not None:
         rises.report()
+    if comm.size > 1:
+        mem = comm.gather(status_mib(), root=0)
+        if comm.rank == 0:
+            for key in ("VmRSS", "VmHWM"):
+                each = " / ".join(f"{m[key]:.0f}" for m in mem)
+                print(f"{key} per rank {each} MiB, sum {sum(m[key] for m in mem):.0f} MiB")
     return 0
 
 
