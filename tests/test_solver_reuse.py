@@ -522,7 +522,7 @@ def test_damage_default_options_pick_the_factor_only_where_it_pays():
     big = damage_default_options(DAMAGE_DIRECT_MIN, 1)
     assert (big["pc_type"], big["pc_factor_mat_solver_type"]) == ("cholesky", "cholmod")
     two = damage_default_options(DAMAGE_DIRECT_MIN, 2)
-    assert (two["pc_type"], two["redundant_pc_factor_mat_solver_type"]) == ("redundant", "cholmod")
+    assert (two["pc_type"], two["telescope_pc_factor_mat_solver_type"]) == ("telescope", "cholmod")
     assert damage_default_options(DAMAGE_DIRECT_MIN - 1, 2)["pc_type"] == "jacobi"
     assert damage_default_options(10 * DAMAGE_DIRECT_MIN, 3)["pc_type"] == "jacobi"
 
@@ -530,7 +530,7 @@ def test_damage_default_options_pick_the_factor_only_where_it_pays():
 @pytest.mark.mpi
 def test_damage_solve_on_a_reused_factor_matches_jacobi():
     """The AT2 history solve with CG on a reused CHOLMOD factor (large meshes: on 1 rank, or
-    the whole factor on each of 2) against CG + Jacobi, over history fields that change a
+    the whole factor on rank 0 of 2, as the defaults) against CG + Jacobi, over history fields that change a
     lot between solves."""
     from pfpetsc.problem.damage import DamageProblem
     from pfpetsc.solvers.bounded import LinearDamageSolver
@@ -543,8 +543,8 @@ def test_damage_solve_on_a_reused_factor_matches_jacobi():
     if comm.getSize() == 1:
         new.update({"dfac_pc_type": "cholesky", "dfac_pc_factor_mat_solver_type": "cholmod"})
     else:
-        new.update({"dfac_pc_type": "redundant", "dfac_redundant_pc_type": "cholesky",
-                    "dfac_redundant_pc_factor_mat_solver_type": "cholmod"})
+        from pfpetsc.solvers.newton import factor_options
+        new.update({"dfac_" + k: v for k, v in factor_options(comm.getSize()).items()})
     for k, v in new.items():
         opts[k] = v
     try:
@@ -574,13 +574,14 @@ def test_damage_solve_on_a_reused_factor_matches_jacobi():
 
 
 def test_displacement_default_solver_per_size_and_rank_count():
-    from pfpetsc.solvers.newton import REDUNDANT_MAX_RANKS, default_options, direct_limit
+    from pfpetsc.solvers.newton import FACTOR_MAX_RANKS, default_options, direct_limit
     one = default_options(1000, 1e-9, 1)
     assert (one["pc_type"], one["pc_factor_mat_solver_type"]) == ("cholesky", "cholmod")
-    two = default_options(1000, 1e-9, REDUNDANT_MAX_RANKS)
-    assert (two["pc_type"], two["redundant_pc_type"],
-            two["redundant_pc_factor_mat_solver_type"]) == ("redundant", "cholesky", "cholmod")
-    many = default_options(1000, 1e-9, REDUNDANT_MAX_RANKS + 1)
+    two = default_options(1000, 1e-9, FACTOR_MAX_RANKS)      # the factor on rank 0
+    assert (two["pc_type"], two["pc_telescope_reduction_factor"], two["telescope_pc_type"],
+            two["telescope_pc_factor_mat_solver_type"]) == (
+                "telescope", FACTOR_MAX_RANKS, "cholesky", "cholmod")
+    many = default_options(1000, 1e-9, FACTOR_MAX_RANKS + 1)
     assert (many["pc_type"], many["pc_factor_mat_solver_type"]) == ("cholesky", "mumps")
     for n in (1, 2, 8):
         assert default_options(direct_limit(n) + 1, 1e-9, n)["pc_type"] == "gamg"
@@ -592,16 +593,15 @@ def test_displacement_default_solver_per_size_and_rank_count():
 
 
 def test_direct_limit_is_what_fits_in_the_memory_share_never_below_one_million():
-    from pfpetsc.solvers.newton import (DIRECT_KIB_FACTOR, DIRECT_KIB_RUN, DIRECT_LIMIT,
+    from pfpetsc.solvers.newton import (DIRECT_KIB_RUN, DIRECT_LIMIT,
                                         DIRECT_MEMORY_SHARE, default_options, direct_limit,
                                         physical_memory)
     from pfpetsc.solvers.own_options import check
     gib = 2 ** 30
     share = DIRECT_MEMORY_SHARE * 64 * gib / 1024                 # KiB on a 64 GiB node
     assert direct_limit(1, 64 * gib) == int(share / DIRECT_KIB_RUN)      # one factor set
-    # on 2 ranks each rank holds a whole factor set: one rank's more than on 1 rank
-    assert direct_limit(2, 64 * gib) == int(share / (DIRECT_KIB_RUN + DIRECT_KIB_FACTOR))
-    assert direct_limit(2, 64 * gib) < direct_limit(1, 64 * gib)
+    # on 2 ranks rank 0 holds the one factor set: the job needs no more than on 1 rank
+    assert direct_limit(2, 64 * gib) == direct_limit(1, 64 * gib)
     # the measured job of 2.62M u-dofs on one factor set (11.8 GiB) gets the factor on
     # 23.5 GiB, the memory of the machine it was measured on
     assert direct_limit(1, int(23.5 * gib)) > 2_620_000
@@ -624,7 +624,7 @@ def test_direct_limit_option_picks_the_u_preconditioner():
     P, _ = problem_with_options({"u_direct_limit": "0"})
     assert P.solver.snes.getKSP().getPC().getType() == "gamg"
     P, _ = problem_with_options({"u_direct_limit": "100000000"})
-    assert P.solver.snes.getKSP().getPC().getType() in ("cholesky", "redundant")
+    assert P.solver.snes.getKSP().getPC().getType() in ("cholesky", "telescope")
     assert "u_direct_limit" in own_names() and "d_direct_limit" not in own_names()
 
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from petsc4py import PETSc
 
-from .newton import REDUNDANT_MAX_RANKS, factor_options, forcing_term, use_switching
+from .newton import FACTOR_MAX_RANKS, factor_options, forcing_term, use_switching
 from .petsc_opts import SolverError, get_real, reason_name, set_defaults
 from .reuse import REBUILD_ITS, PreconditionerReuse, keep
 from .switching import SwitchingCholesky
@@ -14,8 +14,8 @@ TAO_REASON = getattr(PETSc.TAO, "ConvergedReason", None) or PETSc.TAO.Reason
 
 
 # From this many damage dofs, CG runs on a reused CHOLMOD factor instead of Jacobi, on one
-# rank and, as for the u-solve (newton.REDUNDANT_MAX_RANKS), on 2 ranks with the whole
-# factor on each: Jacobi's iteration count grows like l/h, and below this size the failure
+# rank and, as for the u-solve (newton.FACTOR_MAX_RANKS), on 2 ranks with the whole
+# factor on rank 0: Jacobi's iteration count grows like l/h, and below this size the failure
 # cascade, which rebuilds the factor often, favours Jacobi. MUMPS's distributed solves cost
 # more than Jacobi's iterations, so Jacobi on more ranks (docs/bench/code_decisions.md).
 DAMAGE_DIRECT_MIN = 50_000
@@ -39,7 +39,7 @@ def damage_default_options(nglobal: int, nranks: int) -> dict:
     # like l/h, hence the factor on large meshes.
     opts = {"ksp_type": "cg", "pc_type": "jacobi", "ksp_rtol": 1e-10, "ksp_atol": 1e-14,
             "ksp_max_it": 10000, "pc_rebuild_its": REBUILD_ITS}
-    if nglobal >= DAMAGE_DIRECT_MIN and nranks <= REDUNDANT_MAX_RANKS:
+    if nglobal >= DAMAGE_DIRECT_MIN and nranks <= FACTOR_MAX_RANKS:
         opts["ksp_norm_type"] = "unpreconditioned"
         opts.update(factor_options(nranks))
     return opts

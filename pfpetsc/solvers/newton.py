@@ -21,22 +21,21 @@ from .switching import SWITCH_MAX_DOFS, SwitchingCholesky
 # The limit is therefore the size whose whole job on the factor path fits in
 # DIRECT_MEMORY_SHARE of the memory it may use (the node's, or its cgroup limit under
 # SLURM; the smallest over the ranks), counted per u-dof: DIRECT_KIB_RUN for the whole job
-# with one whole factor set (u and d), plus DIRECT_KIB_FACTOR for each further rank that
-# holds a whole set (PCREDUNDANT on 2 ranks: its factors and gathered matrices). Measured
-# on the same-problem plate, 2026-12-17 (docs/solvers.md, "The direct limit"): the whole
-# run on one CHOLMOD factor each for u and d peaked at 4.6 KiB per u-dof at 2.62M u-dofs
-# on 1 rank, and at 7.1 KiB per u-dof at 2.0M on 2 ranks; the u factor alone takes 1.38
-# KiB per row (1.16 at 264k, 1.25 at 656k: the n log n growth), the d factor 0.80 per
-# d-row (half a d-row per u-dof), MUMPS's 2-6 % more. The constants add 9 % to the
-# whole runs' figures (5.0, 7.75).
+# with one whole factor set (u and d), on 1 rank and on 2 (where rank 0 holds the factors,
+# FACTOR_MAX_RANKS). Measured on the same-problem plate, 2026-12-17 (docs/solvers.md, "The
+# direct limit"): the whole run on one CHOLMOD factor each for u and d peaked at 4.6 KiB
+# per u-dof at 2.62M u-dofs on 1 rank, and at 4.2 KiB per u-dof at 2.0M on 2 ranks with
+# the factors on rank 0 (7.1 with a whole set on each rank, PCREDUNDANT, until the
+# fifteenth sitting); the u factor alone takes 1.38 KiB per row (1.16 at 264k, 1.25 at
+# 656k: the n log n growth), the d factor 0.80 per d-row (half a d-row per u-dof), MUMPS's
+# 2-6 % more. The constant adds 9 % to the 1-rank figure.
 # It is never below DIRECT_LIMIT (1M, the former fixed limit), and on more than
-# REDUNDANT_MAX_RANKS ranks (MUMPS's distributed factor, not measured here) it is
-# DIRECT_LIMIT. On this machine (23.5 GiB) 1 rank gets 2.96M, 2 ranks 1.91M. A second
-# factor set on 1 rank, the switching factor's, is used only up to SWITCH_MAX_DOFS
-# (switching.py), far below the limit. `-u_direct_limit N` sets it (0: always AMG).
+# FACTOR_MAX_RANKS ranks (MUMPS's distributed factor, not measured here) it is
+# DIRECT_LIMIT. On this machine (23.5 GiB) 1 and 2 ranks get 2.96M. A second factor set
+# on 1 rank, the switching factor's, is used only up to SWITCH_MAX_DOFS (switching.py),
+# far below the limit. `-u_direct_limit N` sets it (0: always AMG).
 DIRECT_LIMIT = 1_000_000
 DIRECT_KIB_RUN = 5.0
-DIRECT_KIB_FACTOR = 2.75
 DIRECT_MEMORY_SHARE = 0.6
 _CGROUP_LIMITS = ("/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory/memory.limit_in_bytes")
 
@@ -61,29 +60,34 @@ def physical_memory() -> int:
 
 def direct_limit(nranks: int, memory_bytes: int | None = None) -> int:
     """Most global u-dofs solved on a factor by default on `nranks` ranks (see above)."""
-    if nranks > REDUNDANT_MAX_RANKS:
+    if nranks > FACTOR_MAX_RANKS:
         return DIRECT_LIMIT
     mem = physical_memory() if memory_bytes is None else memory_bytes
-    kib = DIRECT_KIB_RUN + (nranks - 1) * DIRECT_KIB_FACTOR
-    return max(DIRECT_LIMIT, int(DIRECT_MEMORY_SHARE * mem / (kib * 1024)))
+    return max(DIRECT_LIMIT, int(DIRECT_MEMORY_SHARE * mem / (DIRECT_KIB_RUN * 1024)))
 
-# Up to this many ranks every rank holds the whole factor (PCREDUNDANT, CHOLMOD) instead of
-# MUMPS's distributed one: with the factor reused the u-solve is mostly triangular solves,
-# and MUMPS's distributed ones are slower than one serial CHOLMOD solve (measured on 2
-# ranks: docs/bench/code_decisions.md). Each rank then needs the factor's memory and the
+# Up to this many ranks the u- and d-solves use one whole CHOLMOD factor, on rank 0
+# (PCTELESCOPE) instead of MUMPS's distributed one: with the factor reused the u-solve is
+# mostly triangular solves, and MUMPS's distributed ones are slower than one serial
+# CHOLMOD solve (measured on 2 ranks: docs/bench/code_decisions.md). Until the fifteenth
+# sitting every rank held the whole factor (PCREDUNDANT). Neither divides the solve, but
+# with the factor on rank 0 alone the 2-rank job needs a third less memory (the 2.0M-u-dof
+# plate: 8.1 against 12.3 GiB) at the same speed (alternated runs: 2.13 against 2.19 s per
+# staggered iteration; `make run` 31.2-33.5 against 31.8-32.0 s), the two ranks' solves no
+# longer contending for the memory system (docs/solvers.md, "More than one rank"). The
 # solve does not shrink with more ranks, so beyond 2 (not measurable on this machine)
 # MUMPS stays the choice.
-REDUNDANT_MAX_RANKS = 2
+FACTOR_MAX_RANKS = 2
 
 
 def factor_options(nranks: int) -> dict:
     """The Cholesky preconditioner for `nranks` ranks (u- and d-solves alike): CHOLMOD on
-    one rank, the whole CHOLMOD factor on each rank up to REDUNDANT_MAX_RANKS, MUMPS above."""
+    one rank, the whole CHOLMOD factor on rank 0 up to FACTOR_MAX_RANKS, MUMPS above."""
     if nranks == 1:
         return {"pc_type": "cholesky", "pc_factor_mat_solver_type": "cholmod"}
-    if nranks <= REDUNDANT_MAX_RANKS:
-        return {"pc_type": "redundant", "redundant_pc_type": "cholesky",
-                "redundant_pc_factor_mat_solver_type": "cholmod"}
+    if nranks <= FACTOR_MAX_RANKS:
+        return {"pc_type": "telescope", "pc_telescope_reduction_factor": nranks,
+                "telescope_pc_type": "cholesky",
+                "telescope_pc_factor_mat_solver_type": "cholmod"}
     return {"pc_type": "cholesky", "pc_factor_mat_solver_type": "mumps"}
 
 
