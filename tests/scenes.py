@@ -52,6 +52,21 @@ def shared_dir(tmp_path_factory, name):
     return comm.bcast(d, root=0)
 
 
+def damage_hessian_paths(D, rng):
+    """A random history field, the damage Hessian assembled twice into D.A (the first
+    assembly decides the in-place path, the second writes in place), and the same Hessian
+    through setValuesLocalCSR into a copy: (D.A, that copy)."""
+    D._psi = rng.uniform(0.0, 1.0, size=len(D.cells))
+    for _ in range(2):
+        D.hessian(D.x, D.A)
+    general = D.A.duplicate()
+    general.zeroEntries()
+    D.op.scatter._mat_orders[general.handle] = (general, None)   # the setValues path
+    D.op.add_hessian(general, D._psi)
+    general.assemble()
+    return D.A, general
+
+
 def mesh_of(p, comm=None):
     from petsc4py import PETSc
     from pfpetsc.mesh.build import build_mesh

@@ -5,7 +5,7 @@ from petsc4py import PETSc
 
 from pfpetsc.fem.scatter import ElementScatter, add_element_matrices
 from pfpetsc.solvers.reuse import PreconditionerReuse, keep
-from scenes import cell_problem, mesh_of, params
+from scenes import cell_problem, damage_hessian_paths, mesh_of, params
 
 
 def _scene():
@@ -744,15 +744,8 @@ def test_jacobians_in_place_on_every_rank_equal_the_general_path(split):
     assert sc._mat_order(twice) is not None
     assert twice.norm() <= 1e-13 * ref
     D = sim.dmg
-    D._psi = rng.uniform(0.0, 1.0, size=len(D.cells))
-    for _ in range(2):
-        D.hessian(D.x, D.A)
+    _, general = damage_hessian_paths(D, rng)
     assert D.op.scatter._mat_order(D.A) is not None
-    general = D.A.duplicate()
-    general.zeroEntries()
-    D.op.scatter._mat_orders[general.handle] = (general, None)
-    D.op.add_hessian(general, D._psi)
-    general.assemble()
     ref = general.norm()
     assert ref > 0
     general.axpy(-1.0, D.A)

@@ -10,6 +10,7 @@ import pytest
 from pfpetsc.scene import scene_from_dict
 from pfpetsc.scene.params import Params
 from pfpetsc.solvers.newton import ATOL_REL, ROUNDOFF, scaled_atol
+from scenes import damage_hessian_paths
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(__file__)), "meshes"))
 import plate_with_hole  # noqa: E402
@@ -88,17 +89,8 @@ def test_plate_jacobians_add_in_place_and_equal_per_element_insertion(plate_msh)
     ref.axpy(-1.0, P.A)
     assert ref.norm() <= 1e-13 * P.A.norm()
     D = sim.dmg
-    D._psi = rng.uniform(0.0, 1.0, size=len(D.cells))
-    for _ in range(2):
-        D.hessian(D.x, D.A)
+    _, general = damage_hessian_paths(D, rng)
     assert D.op.scatter._mat_order(D.A) is not None
-    ref = D.A.duplicate()
-    ref.zeroEntries()
-    general = D.A.duplicate()
-    general.zeroEntries()
-    D.op.scatter._mat_orders[general.handle] = (general, None)   # the setValues path
-    D.op.add_hessian(general, D._psi)
-    general.assemble()
     general.axpy(-1.0, D.A)
     assert general.norm() <= 1e-13 * D.A.norm()
 
