@@ -47,10 +47,12 @@ def snes_set_lag_preconditioner(snes: PETSc.SNES, lag: int) -> None:
 
 
 @functools.lru_cache(maxsize=None)
-def _seqaij_array():
+def _seqaij_array(read: bool = False):
     lib = _libpetsc()
     fns = []
-    for name in ("MatSeqAIJGetArray", "MatSeqAIJRestoreArray"):
+    names = ("MatSeqAIJGetArrayRead", "MatSeqAIJRestoreArrayRead") if read else \
+        ("MatSeqAIJGetArray", "MatSeqAIJRestoreArray")
+    for name in names:
         f = getattr(lib, name)
         f.argtypes = [ctypes.c_void_p, ctypes.POINTER(ctypes.c_void_p)]
         f.restype = ctypes.c_int
@@ -59,12 +61,13 @@ def _seqaij_array():
 
 
 @contextlib.contextmanager
-def seqaij_values(A: PETSc.Mat | int, nnz: int):
+def seqaij_values(A: PETSc.Mat | int, nnz: int, read: bool = False):
     """The `nnz` values of an assembled SeqAIJ matrix (a Mat or a handle: a block of an
     MPIAIJ one, `mpiaij_blocks`), in its CSR order, as a writable numpy view for the
     duration of the block (MatSeqAIJGetArray). Leaving the block restores the array, which
-    marks the matrix as changed for its preconditioners."""
-    get, restore = _seqaij_array()
+    marks the matrix as changed for its preconditioners; with `read`, a view not to be
+    written (MatSeqAIJGetArrayRead), which leaves the matrix's state as it was."""
+    get, restore = _seqaij_array(read)
     ptr = ctypes.c_void_p()
     handle = A if isinstance(A, int) else A.handle
     err = get(ctypes.c_void_p(handle), ctypes.byref(ptr))
@@ -138,3 +141,9 @@ def nonzero_state(A: PETSc.Mat) -> int:
     _check(_fn("MatGetNonzeroState", _P, ctypes.POINTER(ctypes.c_int64))(
         _P(A.handle), ctypes.byref(state)))
     return state.value
+
+
+def pc_set_failed_reason(pc: PETSc.PC, reason: int) -> None:
+    """PCSetFailedReason (for a Python preconditioner whose set-up failed: KSP then stops
+    with DIVERGED_PCSETUP_FAILED)."""
+    _check(_fn("PCSetFailedReason", _P, ctypes.c_int)(_P(pc.handle), ctypes.c_int(reason)))

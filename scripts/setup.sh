@@ -13,7 +13,11 @@ have_system_petsc() {
         && command -v mpirun >/dev/null 2>&1
 }
 
-if [ -f "$STAMP" ] && [ "$STAMP" -nt pyproject.toml ] && [ "$STAMP" -nt scripts/setup.sh ] && have_system_petsc; then
+NATIVE_SRC=pfpetsc/native/schur_cholmod.c
+NATIVE_LIB=pfpetsc/native/libpfschur.so
+
+if [ -f "$STAMP" ] && [ "$STAMP" -nt pyproject.toml ] && [ "$STAMP" -nt scripts/setup.sh ] \
+    && [ "$STAMP" -nt "$NATIVE_SRC" ] && [ -f "$NATIVE_LIB" ] && have_system_petsc; then
     exit 0
 fi
 
@@ -50,5 +54,22 @@ NPMAJ=$("$SYS_PY" -c "import numpy; print(numpy.__version__.split('.')[0])")
 echo "numpy>=${NPMAJ}.0,<$((NPMAJ + 1))" > "$VENV/constraints.txt"
 echo "setup: installing pfpetsc (editable, with test extras; numpy ${NPMAJ}.x)"
 "$VENV/bin/python" -m pip install -q --disable-pip-version-check -c "$VENV/constraints.txt" -e ".[test]"
+# The interface Schur-complement factor (pfpetsc/solvers/schur_factor.py, the 2-rank
+# default u- and d-solve): a small C library on CHOLMOD and LAPACK, the libraries PETSc
+# itself uses. Without it the 2-rank solves fall back to the factor on rank 0, so a failed
+# build is a warning.
+build_native() {
+    gcc -O2 -shared -fPIC -I/usr/include/suitesparse "$NATIVE_SRC" -lcholmod -llapack -lblas \
+        -o "$NATIVE_LIB.tmp" && mv "$NATIVE_LIB.tmp" "$NATIVE_LIB"
+}
+if [ ! -f "$NATIVE_LIB" ] || [ "$NATIVE_SRC" -nt "$NATIVE_LIB" ]; then
+    echo "setup: building $NATIVE_LIB (gcc, CHOLMOD, LAPACK)"
+    if ! { command -v gcc >/dev/null 2>&1 && [ -f /usr/include/suitesparse/cholmod.h ]; }; then
+        SUDO=""; [ "$(id -u)" -ne 0 ] && SUDO="sudo"
+        DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -q --no-install-recommends gcc libsuitesparse-dev liblapack-dev \
+            || echo "setup: warning: gcc or the SuiteSparse headers could not be installed" >&2
+    fi
+    build_native || echo "setup: warning: $NATIVE_LIB not built; 2-rank solves use the factor on rank 0 (slower)" >&2
+fi
 "$VENV/bin/python" -c "from petsc4py import PETSc; import numpy, gmsh, meshio, h5py; print('setup: PETSc', '.'.join(map(str, PETSc.Sys.getVersion())), 'numpy', numpy.__version__)"
 touch "$STAMP"

@@ -522,7 +522,8 @@ def test_damage_default_options_pick_the_factor_only_where_it_pays():
     big = damage_default_options(DAMAGE_DIRECT_MIN, 1)
     assert (big["pc_type"], big["pc_factor_mat_solver_type"]) == ("cholesky", "cholmod")
     two = damage_default_options(DAMAGE_DIRECT_MIN, 2)
-    assert (two["pc_type"], two["telescope_pc_factor_mat_solver_type"]) == ("telescope", "cholmod")
+    assert (two["pc_type"], two["pc_python_type"]) == (
+        "python", "pfpetsc.solvers.schur_factor.SchurFactor")
     assert damage_default_options(DAMAGE_DIRECT_MIN - 1, 2)["pc_type"] == "jacobi"
     assert damage_default_options(10 * DAMAGE_DIRECT_MIN, 3)["pc_type"] == "jacobi"
 
@@ -577,10 +578,10 @@ def test_displacement_default_solver_per_size_and_rank_count():
     from pfpetsc.solvers.newton import FACTOR_MAX_RANKS, default_options, direct_limit
     one = default_options(1000, 1e-9, 1)
     assert (one["pc_type"], one["pc_factor_mat_solver_type"]) == ("cholesky", "cholmod")
-    two = default_options(1000, 1e-9, FACTOR_MAX_RANKS)      # the factor on rank 0
-    assert (two["pc_type"], two["pc_telescope_reduction_factor"], two["telescope_pc_type"],
-            two["telescope_pc_factor_mat_solver_type"]) == (
-                "telescope", FACTOR_MAX_RANKS, "cholesky", "cholmod")
+    # each rank's block factored, the interface through its Schur complement
+    two = default_options(1000, 1e-9, FACTOR_MAX_RANKS)
+    assert (two["pc_type"], two["pc_python_type"]) == (
+        "python", "pfpetsc.solvers.schur_factor.SchurFactor")
     many = default_options(1000, 1e-9, FACTOR_MAX_RANKS + 1)
     assert (many["pc_type"], many["pc_factor_mat_solver_type"]) == ("cholesky", "mumps")
     for n in (1, 2, 8):
@@ -590,6 +591,28 @@ def test_displacement_default_solver_per_size_and_rank_count():
     # the energy line search picks the step and `basic` takes it; bt without it
     assert one["snes_linesearch_type"] == "basic"
     assert default_options(1000, 1e-9, 1, energy_linesearch=False)["snes_linesearch_type"] == "bt"
+
+
+def test_two_ranks_fall_back_to_the_factor_on_rank_0_without_the_native_library(monkeypatch):
+    """Without libpfschur.so (no compiler at set-up) 2 ranks take the whole CHOLMOD factor
+    on rank 0, and the library's absence is an error that says how to build it."""
+    from pfpetsc.solvers import schur_factor
+    from pfpetsc.solvers.newton import factor_options
+    assert schur_factor.available()          # scripts/setup.sh built it here
+    monkeypatch.setattr(schur_factor, "LIBRARY", "/nonexistent/libpfschur.so")
+    schur_factor._lib.cache_clear()
+    try:
+        assert not schur_factor.available()
+        with pytest.raises(schur_factor.NativeMissing, match="make setup"):
+            schur_factor._lib()
+        two = factor_options(2)
+        assert (two["pc_type"], two["pc_telescope_reduction_factor"], two["telescope_pc_type"],
+                two["telescope_pc_factor_mat_solver_type"]) == (
+                    "telescope", 2, "cholesky", "cholmod")
+    finally:
+        monkeypatch.undo()
+        schur_factor._lib.cache_clear()
+    assert schur_factor.available()
 
 
 def test_direct_limit_is_what_fits_in_the_memory_share_never_below_one_million():
@@ -624,7 +647,7 @@ def test_direct_limit_option_picks_the_u_preconditioner():
     P, _ = problem_with_options({"u_direct_limit": "0"})
     assert P.solver.snes.getKSP().getPC().getType() == "gamg"
     P, _ = problem_with_options({"u_direct_limit": "100000000"})
-    assert P.solver.snes.getKSP().getPC().getType() in ("cholesky", "telescope")
+    assert P.solver.snes.getKSP().getPC().getType() in ("cholesky", "python")
     assert "u_direct_limit" in own_names() and "d_direct_limit" not in own_names()
 
 

@@ -10,6 +10,7 @@ from .linesearch import EnergyLineSearch, ResidualProbe
 from .petsc_opts import (SolverError, get_bool, get_int, get_real, reason_name,
                          set_defaults, user_given)
 from ..capi import snes_set_lag_preconditioner
+from . import schur_factor
 from .reuse import REBUILD_ITS, PreconditionerReuse, keep
 from .switching import SWITCH_MAX_DOFS, SwitchingCholesky
 
@@ -65,25 +66,33 @@ def direct_limit(nranks: int, memory_bytes: int | None = None) -> int:
     mem = physical_memory() if memory_bytes is None else memory_bytes
     return max(DIRECT_LIMIT, int(DIRECT_MEMORY_SHARE * mem / (DIRECT_KIB_RUN * 1024)))
 
-# Up to this many ranks the u- and d-solves use one whole CHOLMOD factor, on rank 0
-# (PCTELESCOPE) instead of MUMPS's distributed one: with the factor reused the u-solve is
-# mostly triangular solves, and MUMPS's distributed ones are slower than one serial
-# CHOLMOD solve (measured on 2 ranks: docs/bench/code_decisions.md). Until the fifteenth
-# sitting every rank held the whole factor (PCREDUNDANT). Neither divides the solve, but
-# with the factor on rank 0 alone the 2-rank job needs a third less memory (the 2.0M-u-dof
-# plate: 8.1 against 12.3 GiB) at the same speed (alternated runs: 2.13 against 2.19 s per
-# staggered iteration; `make run` 31.2-33.5 against 31.8-32.0 s), the two ranks' solves no
-# longer contending for the memory system (docs/solvers.md, "More than one rank"). The
-# solve does not shrink with more ranks, so beyond 2 (not measurable on this machine)
-# MUMPS stays the choice.
+# Up to this many ranks the u- and d-solves use CHOLMOD factors instead of MUMPS's
+# distributed one (with the factor reused the u-solve is mostly triangular solves, and
+# MUMPS's distributed ones are slower than one serial CHOLMOD solve: docs/bench/
+# code_decisions.md). Since the sixteenth sitting each rank factors its own block and the
+# interface between the blocks is solved through its dense Schur complement
+# (schur_factor.py): an exact solve whose work divides. On the 2.0M-u-dof plate (10
+# elastic steps, 5 alternated pairs, 2026-12-17) 2 ranks took 1.22 s per staggered
+# iteration against 2.04 s on 1 rank (1.67x; the factor on rank 0, PCTELESCOPE, the
+# default until then, does not divide the solve); the same stresses to 1e-15 and the same
+# iteration counts. Where its library was not built, the whole factor on rank 0. The
+# interface's Schur complement is dense and grows with the ranks (a few thousand dofs on
+# 2 here), so from 3 ranks (not measurable on this 2-core machine) MUMPS stays the choice.
 FACTOR_MAX_RANKS = 2
+
+
+SCHUR_FACTOR = "pfpetsc.solvers.schur_factor.SchurFactor"
 
 
 def factor_options(nranks: int) -> dict:
     """The Cholesky preconditioner for `nranks` ranks (u- and d-solves alike): CHOLMOD on
-    one rank, the whole CHOLMOD factor on rank 0 up to FACTOR_MAX_RANKS, MUMPS above."""
+    one rank; up to FACTOR_MAX_RANKS a CHOLMOD factor of each rank's block with the
+    interface's dense Schur complement (schur_factor.py), or the whole CHOLMOD factor on
+    rank 0 where its library was not built; MUMPS above."""
     if nranks == 1:
         return {"pc_type": "cholesky", "pc_factor_mat_solver_type": "cholmod"}
+    if nranks <= FACTOR_MAX_RANKS and schur_factor.available():
+        return {"pc_type": "python", "pc_python_type": SCHUR_FACTOR}
     if nranks <= FACTOR_MAX_RANKS:
         return {"pc_type": "telescope", "pc_telescope_reduction_factor": nranks,
                 "telescope_pc_type": "cholesky",

@@ -1,0 +1,271 @@
+/* One rank's part of an exact two-level (interface Schur complement) Cholesky solve.
+ *
+ * The rank factors its diagonal block A_r (the owned rows and columns of the global SPD
+ * matrix) with CHOLMOD, ordered so that its interface dofs G (owned rows that couple to
+ * other ranks) come last. Then L = [L_II 0; L_GI L_GG] and
+ *   L_GG L_GG^T = A_GG - A_GI A_II^-1 A_IG                      (pfs_schur)
+ * which is this rank's part of the global interface Schur complement. A solve needs one
+ * forward sweep (pfs_condense: y = L^-1 P b, g = L_GG y_G = b_G - A_GI A_II^-1 b_I, the
+ * condensed right-hand side) and, once the interface values x_G are known from the global
+ * Schur complement, one backward sweep (pfs_expand: L^T z = [y_I; L_GG^T x_G]), the same
+ * work as one solve on the rank's own block. Nothing here communicates.
+ *
+ * Built by scripts/setup.sh (gcc, -lcholmod -llapack); loaded with ctypes
+ * (pfpetsc/solvers/schur_factor.py). Indices are 32-bit, as PETSc's here.
+ */
+#include <stdlib.h>
+#include <string.h>
+#include <cholmod.h>
+
+extern void dpotrf_(const char *, const int *, double *, const int *, int *);
+extern void dpotrs_(const char *, const int *, const int *, const double *, const int *,
+                    double *, const int *, int *);
+extern void dsyrk_(const char *, const char *, const int *, const int *, const double *,
+                   const double *, const int *, const double *, double *, const int *);
+extern void dtrmv_(const char *, const char *, const char *, const int *, const double *,
+                   const int *, double *, const int *);
+
+typedef struct {
+    cholmod_common c;
+    cholmod_factor *L;
+    cholmod_sparse A;     /* a header on the caller's CSR arrays (symmetric: CSR = CSC) */
+    int n, ng, ni;
+    int *gperm;           /* gperm[k]: the caller's interface index at permuted position ni+k */
+    double *Lgg;          /* ng x ng, column-major, permuted interface order */
+    double *t;            /* ng */
+    cholmod_dense *B, *X, *Y, *E;
+} pfs;
+
+static int analyze(pfs *s, const int *perm, int postorder)
+{
+    s->c.nmethods = 1;
+    s->c.method[0].ordering = CHOLMOD_GIVEN;
+    s->c.postorder = postorder;
+    s->L = cholmod_analyze_p(&s->A, (int *)perm, NULL, 0, &s->c);
+    if (!s->L || s->c.status < 0) return -1;
+    return 0;
+}
+
+/* the interface positions of the final ordering: all last, or -1 */
+static int interface_last(pfs *s, const int *gidx)
+{
+    const int *P = (const int *)s->L->Perm;
+    for (int k = s->ni; k < s->n; k++) {
+        int g = gidx[P[k]];
+        if (g < 0) return -1;
+        s->gperm[k - s->ni] = g;
+    }
+    return 0;
+}
+
+void pfs_free(pfs *s)
+{
+    if (!s) return;
+    cholmod_free_factor(&s->L, &s->c);
+    cholmod_free_dense(&s->B, &s->c);
+    cholmod_free_dense(&s->X, &s->c);
+    cholmod_free_dense(&s->Y, &s->c);
+    cholmod_free_dense(&s->E, &s->c);
+    cholmod_finish(&s->c);
+    free(s->gperm);
+    free(s->Lgg);
+    free(s->t);
+    free(s);
+}
+
+/* Symbolic analysis of the n x n pattern (ia, ja: CSR, sorted, structurally symmetric)
+ * with the ng interface rows `gamma` ordered last; the interior gets CHOLMOD's default
+ * fill-reducing ordering (AMD, or METIS where AMD fills much). The arrays must stay alive
+ * while the handle is used. *info: 0, -1 (CHOLMOD failed), -2 (the interface could not be
+ * kept last), -3 (out of memory). */
+pfs *pfs_new(int n, const int *ia, const int *ja, int ng, const int *gamma, int *info)
+{
+    *info = -3;
+    pfs *s = calloc(1, sizeof(pfs));
+    if (!s) return NULL;
+    cholmod_start(&s->c);
+    s->c.print = 0;
+    s->c.supernodal = CHOLMOD_SUPERNODAL;
+    s->n = n; s->ng = ng; s->ni = n - ng;
+    s->A.nrow = s->A.ncol = (size_t)n;
+    s->A.nzmax = (size_t)ia[n];
+    s->A.p = (void *)ia; s->A.i = (void *)ja;
+    s->A.stype = 1; s->A.itype = CHOLMOD_INT; s->A.xtype = CHOLMOD_PATTERN;
+    s->A.dtype = CHOLMOD_DOUBLE; s->A.sorted = 1; s->A.packed = 1;
+
+    int *gidx = malloc(sizeof(int) * (size_t)(n > 0 ? n : 1));
+    int *inner = malloc(sizeof(int) * (size_t)(s->ni > 0 ? s->ni : 1));
+    int *perm = malloc(sizeof(int) * (size_t)(n > 0 ? n : 1));
+    s->gperm = malloc(sizeof(int) * (size_t)(ng > 0 ? ng : 1));
+    s->Lgg = calloc((size_t)(ng > 0 ? ng : 1) * (size_t)(ng > 0 ? ng : 1), sizeof(double));
+    s->t = malloc(sizeof(double) * (size_t)(ng > 0 ? ng : 1));
+    if (!gidx || !inner || !perm || !s->gperm || !s->Lgg || !s->t) goto fail;
+    for (int i = 0; i < n; i++) gidx[i] = -1;
+    for (int k = 0; k < ng; k++) gidx[gamma[k]] = k;
+    int ni = 0;
+    for (int i = 0; i < n; i++)
+        if (gidx[i] < 0) inner[ni++] = i;
+    if (ni != s->ni) { *info = -2; goto fail_quiet; }   /* repeated interface rows */
+    /* inner[] holds the interior rows in increasing order; their new numbers: */
+    int *newi = malloc(sizeof(int) * (size_t)(n > 0 ? n : 1));
+    if (!newi) goto fail;
+    for (int i = 0; i < n; i++) newi[i] = -1;
+    for (int k = 0; k < ni; k++) newi[inner[k]] = k;
+
+    /* the interior block's ordering, from CHOLMOD's default analysis of its pattern */
+    size_t nnzi = 0;
+    for (int k = 0; k < ni; k++) {
+        int i = inner[k];
+        for (int p = ia[i]; p < ia[i + 1]; p++) if (newi[ja[p]] >= 0) nnzi++;
+    }
+    cholmod_sparse *Aii = cholmod_allocate_sparse((size_t)ni, (size_t)ni, nnzi, 1, 1, 1,
+                                                  CHOLMOD_PATTERN, &s->c);
+    if (!Aii) { free(newi); goto fail; }
+    int *Ap = Aii->p, *Ai = Aii->i;
+    size_t q = 0;
+    for (int k = 0; k < ni; k++) {
+        int i = inner[k];
+        Ap[k] = (int)q;
+        for (int p = ia[i]; p < ia[i + 1]; p++) if (newi[ja[p]] >= 0) Ai[q++] = newi[ja[p]];
+    }
+    Ap[ni] = (int)q;
+    free(newi);
+    cholmod_factor *Li = cholmod_analyze(Aii, &s->c);
+    cholmod_free_sparse(&Aii, &s->c);
+    if (!Li || s->c.status < 0) { cholmod_free_factor(&Li, &s->c); *info = -1; goto fail_quiet; }
+    const int *Pi = (const int *)Li->Perm;
+    for (int k = 0; k < ni; k++) perm[k] = inner[Pi[k]];
+    for (int k = 0; k < ng; k++) perm[ni + k] = gamma[k];
+    cholmod_free_factor(&Li, &s->c);
+
+    /* postordering (faster supernodes) keeps the interface last when the interface's
+     * Schur complement is connected; otherwise without it */
+    *info = -1;
+    if (analyze(s, perm, 1)) goto fail_quiet;
+    if (interface_last(s, gidx)) {
+        cholmod_free_factor(&s->L, &s->c);
+        if (analyze(s, perm, 0)) goto fail_quiet;
+        if (interface_last(s, gidx)) { *info = -2; goto fail_quiet; }
+    }
+    s->B = cholmod_allocate_dense((size_t)n, 1, (size_t)n, CHOLMOD_REAL, &s->c);
+    if (!s->B) { *info = -3; goto fail_quiet; }
+    free(gidx); free(inner); free(perm);
+    *info = 0;
+    return s;
+fail:
+    *info = -3;
+fail_quiet:
+    free(gidx); free(inner); free(perm);
+    pfs_free(s);
+    return NULL;
+}
+
+/* Numeric factorization with the values `a` (in the pattern's CSR order) and the interface
+ * block of the factor. 0, 1 (not positive definite: *minor is the failing column), -1. */
+int pfs_factor(pfs *s, const double *a, int *minor)
+{
+    s->A.x = (void *)a;
+    s->A.xtype = CHOLMOD_REAL;
+    int ok = cholmod_factorize(&s->A, s->L, &s->c);
+    s->A.x = NULL;
+    s->A.xtype = CHOLMOD_PATTERN;
+    *minor = (int)s->L->minor;
+    if (s->c.status == CHOLMOD_NOT_POSDEF || s->L->minor < s->L->n) return 1;
+    if (!ok || s->c.status < 0) return -1;
+    const int ng = s->ng, ni = s->ni;
+    if (ng == 0) return 0;
+    memset(s->Lgg, 0, sizeof(double) * (size_t)ng * (size_t)ng);
+    const int *Super = s->L->super, *Lpi = s->L->pi, *Lpx = s->L->px, *Ls = s->L->s;
+    const double *Lx = s->L->x;
+    for (size_t k = 0; k < s->L->nsuper; k++) {
+        int k1 = Super[k], k2 = Super[k + 1];
+        if (k2 <= ni) continue;
+        int psi = Lpi[k], nsrow = Lpi[k + 1] - psi, psx = Lpx[k];
+        for (int j = (k1 > ni ? k1 : ni); j < k2; j++) {
+            int jj = j - k1;
+            double *col = s->Lgg + (size_t)(j - ni) * ng;
+            for (int r = jj; r < nsrow; r++)
+                col[Ls[psi + r] - ni] = Lx[psx + (size_t)jj * nsrow + r];
+        }
+    }
+    return 0;
+}
+
+/* T (ng x ng, the caller's interface order) = L_GG L_GG^T = A_GG - A_GI A_II^-1 A_IG */
+int pfs_schur(pfs *s, double *T)
+{
+    const int ng = s->ng;
+    if (ng == 0) return 0;
+    double *W = malloc(sizeof(double) * (size_t)ng * (size_t)ng);
+    if (!W) return -3;
+    const double one = 1.0, zero = 0.0;
+    dsyrk_("L", "N", &ng, &ng, &one, s->Lgg, &ng, &zero, W, &ng);
+    for (int b = 0; b < ng; b++)
+        for (int a = b; a < ng; a++) {
+            double v = W[a + (size_t)b * ng];
+            T[s->gperm[a] + (size_t)s->gperm[b] * ng] = v;
+            T[s->gperm[b] + (size_t)s->gperm[a] * ng] = v;
+        }
+    free(W);
+    return 0;
+}
+
+static int solve(pfs *s, int sys)
+{
+    if (!cholmod_solve2(sys, s->L, s->B, NULL, &s->X, NULL, &s->Y, &s->E, &s->c)) return -1;
+    return s->c.status < 0 ? -1 : 0;
+}
+
+/* Forward sweep of b (n, the caller's order); g (ng, the caller's interface order) gets the
+ * condensed right-hand side b_G - A_GI A_II^-1 b_I. The sweep is kept for pfs_expand. */
+int pfs_condense(pfs *s, const double *b, double *g)
+{
+    const int *P = (const int *)s->L->Perm;
+    double *bx = s->B->x;
+    for (int k = 0; k < s->n; k++) bx[k] = b[P[k]];
+    if (solve(s, CHOLMOD_L)) return -1;
+    memcpy(bx, s->X->x, sizeof(double) * (size_t)s->n);   /* y, kept in B */
+    const int ng = s->ng, inc = 1;
+    if (ng == 0) return 0;
+    memcpy(s->t, bx + s->ni, sizeof(double) * (size_t)ng);
+    dtrmv_("L", "N", "N", &ng, s->Lgg, &ng, s->t, &inc);
+    for (int k = 0; k < ng; k++) g[s->gperm[k]] = s->t[k];
+    return 0;
+}
+
+/* Backward sweep after pfs_condense, with the interface values xg (the caller's interface
+ * order): x (n, the caller's order) = A_r^-1-consistent solution, x_G = xg. */
+int pfs_expand(pfs *s, const double *xg, double *x)
+{
+    const int ng = s->ng, inc = 1;
+    double *bx = s->B->x;
+    if (ng > 0) {
+        for (int k = 0; k < ng; k++) s->t[k] = xg[s->gperm[k]];
+        dtrmv_("L", "T", "N", &ng, s->Lgg, &ng, s->t, &inc);
+        memcpy(bx + s->ni, s->t, sizeof(double) * (size_t)ng);
+    }
+    if (solve(s, CHOLMOD_Lt)) return -1;
+    const int *P = (const int *)s->L->Perm;
+    const double *xx = s->X->x;
+    for (int k = 0; k < s->n; k++) x[P[k]] = xx[k];
+    return 0;
+}
+
+/* entries of the factor (memory) and flops of its numeric factorization */
+double pfs_factor_entries(pfs *s) { return s->L->is_super ? (double)s->L->xsize : (double)s->L->nzmax; }
+double pfs_flops(pfs *s) { return s->c.fl; }
+
+/* The dense interface Schur complement: Cholesky in place (lower), and solves with it. */
+int pfs_dense_factor(int n, double *S)
+{
+    int info = 0;
+    if (n > 0) dpotrf_("L", &n, S, &n, &info);
+    return info;
+}
+
+int pfs_dense_solve(int n, const double *S, double *b)
+{
+    int info = 0, one = 1;
+    if (n > 0) dpotrs_("L", &n, &one, S, &n, b, &n, &info);
+    return info;
+}
