@@ -158,3 +158,34 @@ def test_schur_factor_failure_on_one_rank_is_a_pc_failure_on_every_rank():
     sim.disp.A.mult(x, r)
     r.axpy(-1.0, b)
     assert r.norm() <= 1e-10 * b.norm()
+
+
+@pytest.mark.mpi
+def test_schur_factor_analysis_failure_is_a_pc_failure_with_a_message(monkeypatch, capfd):
+    """A symbolic analysis that fails (here: CHOLMOD's, faked) stops KSP with
+    DIVERGED_PCSETUP_FAILED and says why, on every rank; no exception."""
+    sim, _ = _simulation()
+    real = schur_factor._lib()
+
+    class Failing:
+        def __getattr__(self, name):
+            return (lambda *args: 0) if name == "pfs_new" else getattr(real, name)
+
+    monkeypatch.setattr(schur_factor, "_lib", lambda: Failing())
+    ksp = _ksp(sim.disp.A, "schur")
+    b = sim.disp.A.createVecLeft()
+    b.set(1.0)
+    x = b.duplicate()
+    ksp.solve(b, x)
+    assert ksp.getConvergedReason() == PETSc.KSP.ConvergedReason.DIVERGED_PCSETUP_FAILED
+    if PETSc.COMM_WORLD.getRank() == 0:
+        assert "the analysis failed: CHOLMOD's analysis failed" in capfd.readouterr().out
+
+
+def test_positions_finds_keys_and_reports_missing_ones():
+    keys = np.array([3, 7, 9], dtype=np.int64)
+    pos, ok = schur_factor._positions(keys, np.array([9, 3], dtype=np.int64))
+    assert ok and list(pos) == [2, 0]
+    assert not schur_factor._positions(keys, np.array([10], dtype=np.int64))[1]
+    assert not schur_factor._positions(keys, np.array([4], dtype=np.int64))[1]
+    assert not schur_factor._positions(keys[:0], np.array([4], dtype=np.int64))[1]

@@ -40,6 +40,9 @@ from .profiling import phase
 
 LIBRARY = os.path.join(os.path.dirname(os.path.dirname(__file__)), "native", "libpfschur.so")
 PC_FACTOR_NUMERIC_ZEROPIVOT = 2
+PC_FACTOR_OTHER = 4
+_ANALYSIS_ERRORS = {1: "CHOLMOD's analysis failed", 2: "the interface could not be ordered last",
+                    3: "out of memory"}
 
 
 class NativeMissing(RuntimeError):
@@ -75,6 +78,12 @@ def available() -> bool:
 
 def _ptr(a: np.ndarray) -> int:
     return a.ctypes.data
+
+
+def _positions(sorted_keys: np.ndarray, keys: np.ndarray) -> tuple[np.ndarray, bool]:
+    """Where each of `keys` is in `sorted_keys`, and whether all are there."""
+    pos = np.minimum(np.searchsorted(sorted_keys, keys), max(len(sorted_keys) - 1, 0))
+    return pos, bool(len(sorted_keys) and np.array_equal(sorted_keys[pos], keys))
 
 
 # PCs with this context, to be emptied before PetscFinalize: petsc4py 3.18 destroys the
@@ -116,7 +125,9 @@ class SchurFactor:
             return P.handle, None, np.zeros(0, dtype=PETSc.IntType)
         return mpiaij_blocks(P)
 
-    def _analyze(self, P: PETSc.Mat) -> None:
+    def _analyze(self, P: PETSc.Mat) -> str | None:
+        """The symbolic analysis on every rank; what failed (the same on every rank), or
+        None."""
         lib = _lib()
         self.destroy()
         comm = P.getComm().tompi4py()
@@ -135,11 +146,11 @@ class SchurFactor:
         info = ctypes.c_int()
         h = lib.pfs_new(n, _ptr(self._ia), _ptr(self._ja), len(rows), _ptr(rows),
                         ctypes.byref(info))
-        bad = comm.allreduce(0 if h else 1, op=MPI.MAX)
-        if bad:
+        worst = comm.allreduce(0 if h else -int(info.value) or 1, op=MPI.MAX)
+        if worst:
             if h:
                 lib.pfs_free(h)
-            raise PETSc.Error(76)   # PETSC_ERR_LIB; info says what (below)
+            return _ANALYSIS_ERRORS.get(worst, f"error {worst}")
         self._h = h
         # the global interface: each rank's interface rows, in rank order (so sorted)
         rstart = P.getOwnershipRange()[0]
@@ -154,14 +165,15 @@ class SchurFactor:
         # the off-diagonal block's entries (all on interface rows), as positions in S
         if ao is not None and len(oj):
             r_local = np.repeat(np.arange(n, dtype=np.int64), np.diff(oi))
-            rpos = np.searchsorted(gamma_all, r_local + rstart)
-            cpos = np.searchsorted(gamma_all, garray[oj].astype(np.int64))
-            if not (np.array_equal(gamma_all[rpos], r_local + rstart)
-                    and np.array_equal(gamma_all[cpos], garray[oj].astype(np.int64))):
-                raise PETSc.Error(73)   # PETSC_ERR_PLIB: pattern not symmetric across ranks
+            rpos, rok = _positions(gamma_all, r_local + rstart)
+            cpos, cok = _positions(gamma_all, garray[oj].astype(np.int64))
+            symmetric = rok and cok
             self._opos = rpos * self._nG + cpos
         else:
+            symmetric = True
             self._opos = np.zeros(0, dtype=np.int64)
+        if not comm.allreduce(symmetric, op=MPI.LAND):
+            return "the coupling between the ranks is not structurally symmetric"
         self._onnz = len(oj)
         self._S = np.zeros((self._nG, self._nG))
         self._g = np.zeros(self._nG)
@@ -169,6 +181,7 @@ class SchurFactor:
         self.stats["analyses"] += 1
         self.stats["interface"] = self._nG
         self.stats["factor_entries"] = comm.allreduce(lib.pfs_factor_entries(h))
+        return None
 
     def setUp(self, pc: PETSc.PC) -> None:
         if not any(p.handle == pc.handle for p in _LIVE):
@@ -176,7 +189,15 @@ class SchurFactor:
         _, P = pc.getOperators()
         if self._h is None or self._pattern_key(P) != self._state:
             with phase("schur-analysis"):
-                self._analyze(P)
+                error = self._analyze(P)
+            if error is not None:
+                self._state = None
+                PETSc.Sys.syncPrint(f"SchurFactor ({pc.getOptionsPrefix() or ''}): the "
+                                    f"analysis failed: {error}", comm=P.getComm())
+                PETSc.Sys.syncFlush(comm=P.getComm())
+                pc_set_failed_reason(pc, PC_FACTOR_OTHER)
+                self._failed = True
+                return
         lib = _lib()
         comm = P.getComm().tompi4py()
         ad, ao, _ = self._blocks(P)
