@@ -75,9 +75,10 @@ def direct_limit(nranks: int, memory_bytes: int | None = None) -> int:
 # elastic steps, 5 alternated pairs, 2026-12-17) 2 ranks took 1.22 s per staggered
 # iteration against 2.04 s on 1 rank (1.67x; 1.73x at 0.88M u-dofs, 1.74x at 2.62M; the
 # factor on rank 0, PCTELESCOPE, the default until then, does not divide the solve); the
-# same stresses to 1e-15 and the same iteration counts. Where its library was not built, the whole factor on rank 0. The
-# interface's Schur complement is dense and grows with the ranks (a few thousand dofs on
-# 2 here), so from 3 ranks (not measurable on this 2-core machine) MUMPS stays the choice.
+# same stresses to 1e-15 and the same iteration counts. Where its library was not built,
+# the whole factor on rank 0. The interface's Schur complement is dense and grows with the
+# ranks (a few thousand dofs on 2 here), so from 3 ranks (not measurable on this 2-core
+# machine) MUMPS stays the choice.
 FACTOR_MAX_RANKS = 2
 
 
