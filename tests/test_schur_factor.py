@@ -189,3 +189,19 @@ def test_positions_finds_keys_and_reports_missing_ones():
     assert not schur_factor._positions(keys, np.array([10], dtype=np.int64))[1]
     assert not schur_factor._positions(keys, np.array([4], dtype=np.int64))[1]
     assert not schur_factor._positions(keys[:0], np.array([4], dtype=np.int64))[1]
+
+
+@pytest.mark.mpi
+def test_a_schur_pc_that_never_solved_leaves_the_exit_clean():
+    """A PC made from the options and dropped before any set-up (a run that stops before
+    its first solve): petsc4py 3.18 would destroy it inside PetscFinalize, where calling
+    back into Python crashes, unless it was registered at creation. The crash would show
+    as this pytest process's exit status (the MPI runs of scripts/run_tests.sh)."""
+    def make():
+        ksp = PETSc.KSP().create(comm=PETSc.COMM_WORLD)
+        pc = ksp.getPC()
+        pc.setType("python")
+        pc.setPythonType("pfpetsc.solvers.schur_factor.SchurFactor")
+        return pc.handle
+    handle = make()
+    assert any(p.handle == handle for p in schur_factor._LIVE)

@@ -92,6 +92,11 @@ def _positions(sorted_keys: np.ndarray, keys: np.ndarray) -> tuple[np.ndarray, b
 _LIVE: list = []
 
 
+def _register(pc: PETSc.PC) -> None:
+    if not any(p.handle == pc.handle for p in _LIVE):
+        _LIVE.append(pc)
+
+
 @atexit.register
 def _release() -> None:
     while _LIVE:
@@ -109,6 +114,11 @@ class SchurFactor:
         self._failed = False    # the last set-up failed (the PC's failed reason is set)
         self.stats = {"analyses": 0, "factorizations": 0, "applies": 0,
                       "interface": 0, "factor_entries": 0.0}
+
+    def create(self, pc: PETSc.PC) -> None:
+        # registered as soon as PETSc makes the PC (from the options too), not at its
+        # first set-up: a run may end before its first solve
+        _register(pc)
 
     def destroy(self, pc=None):
         if self._h is not None:
@@ -184,8 +194,7 @@ class SchurFactor:
         return None
 
     def setUp(self, pc: PETSc.PC) -> None:
-        if not any(p.handle == pc.handle for p in _LIVE):
-            _LIVE.append(pc)
+        _register(pc)
         _, P = pc.getOperators()
         if self._h is None or self._pattern_key(P) != self._state:
             with phase("schur-analysis"):
