@@ -251,9 +251,8 @@ int pfs_expand(pfs *s, const double *xg, double *x)
     return 0;
 }
 
-/* entries of the factor (memory) and flops of its numeric factorization */
+/* entries of the factor (its memory) */
 double pfs_factor_entries(pfs *s) { return s->L->is_super ? (double)s->L->xsize : (double)s->L->nzmax; }
-double pfs_flops(pfs *s) { return s->c.fl; }
 
 /* The dense interface Schur complement: Cholesky in place (lower), and solves with it. */
 int pfs_dense_factor(int n, double *S)

@@ -14,10 +14,11 @@ TAO_REASON = getattr(PETSc.TAO, "ConvergedReason", None) or PETSc.TAO.Reason
 
 
 # From this many damage dofs, CG runs on a reused CHOLMOD factor instead of Jacobi, on one
-# rank and, as for the u-solve (newton.FACTOR_MAX_RANKS), on 2 ranks with the whole
-# factor on rank 0: Jacobi's iteration count grows like l/h, and below this size the failure
-# cascade, which rebuilds the factor often, favours Jacobi. MUMPS's distributed solves cost
-# more than Jacobi's iterations, so Jacobi on more ranks (docs/bench/code_decisions.md).
+# rank and, as for the u-solve (newton.FACTOR_MAX_RANKS), on 2 ranks with each rank's
+# block factored (schur_factor.py): Jacobi's iteration count grows like l/h, and below
+# this size the failure cascade, which rebuilds the factor often, favours Jacobi. MUMPS's
+# distributed solves cost more than Jacobi's iterations, so Jacobi on more ranks
+# (docs/bench/code_decisions.md).
 DAMAGE_DIRECT_MIN = 50_000
 
 # The forcing term of the intermediate damage updates (-d_forcing; the rule of the u-solve,

@@ -60,7 +60,7 @@ def _lib() -> ctypes.CDLL:
     sig = {"pfs_new": (P, [I, P, P, I, P, IP]), "pfs_free": (None, [P]),
            "pfs_factor": (I, [P, P, IP]), "pfs_schur": (I, [P, P]),
            "pfs_condense": (I, [P, P, P]), "pfs_expand": (I, [P, P, P]),
-           "pfs_factor_entries": (D, [P]), "pfs_flops": (D, [P]),
+           "pfs_factor_entries": (D, [P]),
            "pfs_dense_factor": (I, [I, P]), "pfs_dense_solve": (I, [I, P, P])}
     for name, (res, args) in sig.items():
         f = getattr(lib, name)
@@ -126,22 +126,23 @@ class SchurFactor:
             self._h = None
 
     # -- set-up -----------------------------------------------------------------------
-    def _pattern_key(self, P: PETSc.Mat) -> tuple:
+    @staticmethod
+    def _pattern_key(P: PETSc.Mat, blocks) -> tuple:
         # another matrix may have the same nonzero state: the handles tell them apart
-        return (P.handle, self._blocks(P)[:2], nonzero_state(P))
+        return (P.handle, blocks[:2], nonzero_state(P))
 
     def _blocks(self, P: PETSc.Mat):
         if P.getComm().getSize() == 1:
             return P.handle, None, np.zeros(0, dtype=PETSc.IntType)
         return mpiaij_blocks(P)
 
-    def _analyze(self, P: PETSc.Mat) -> str | None:
+    def _analyze(self, P: PETSc.Mat, blocks) -> str | None:
         """The symbolic analysis on every rank; what failed (the same on every rank), or
         None."""
         lib = _lib()
         self.destroy()
         comm = P.getComm().tompi4py()
-        ad, ao, garray = self._blocks(P)
+        ad, ao, garray = blocks
         ia, ja = seqaij_row_ij(ad)
         n = len(ia) - 1
         if ao is not None:
@@ -178,16 +179,20 @@ class SchurFactor:
             rpos, rok = _positions(gamma_all, r_local + rstart)
             cpos, cok = _positions(gamma_all, garray[oj].astype(np.int64))
             symmetric = rok and cok
-            self._opos = rpos * self._nG + cpos
+            opos = rpos * self._nG + cpos
         else:
             symmetric = True
-            self._opos = np.zeros(0, dtype=np.int64)
+            opos = np.zeros(0, dtype=np.int64)
         if not comm.allreduce(symmetric, op=MPI.LAND):
             return "the coupling between the ranks is not structurally symmetric"
+        # every rank's coupling positions in S, gathered once: only their values change
         self._onnz = len(oj)
+        self._ocounts = np.array(comm.allgather(len(opos)), dtype=np.int64)
+        self._allpos = np.empty(int(self._ocounts.sum()), dtype=np.int64)
+        comm.Allgatherv([opos, MPI.INT64_T], [self._allpos, self._ocounts, MPI.INT64_T])
         self._S = np.zeros((self._nG, self._nG))
         self._g = np.zeros(self._nG)
-        self._state = self._pattern_key(P)
+        self._state = self._pattern_key(P, blocks)
         self.stats["analyses"] += 1
         self.stats["interface"] = self._nG
         self.stats["factor_entries"] = comm.allreduce(lib.pfs_factor_entries(h))
@@ -196,9 +201,10 @@ class SchurFactor:
     def setUp(self, pc: PETSc.PC) -> None:
         _register(pc)
         _, P = pc.getOperators()
-        if self._h is None or self._pattern_key(P) != self._state:
+        blocks = self._blocks(P)
+        if self._h is None or self._pattern_key(P, blocks) != self._state:
             with phase("schur-analysis"):
-                error = self._analyze(P)
+                error = self._analyze(P, blocks)
             if error is not None:
                 self._state = None
                 PETSc.Sys.syncPrint(f"SchurFactor ({pc.getOptionsPrefix() or ''}): the "
@@ -209,7 +215,7 @@ class SchurFactor:
                 return
         lib = _lib()
         comm = P.getComm().tompi4py()
-        ad, ao, _ = self._blocks(P)
+        ad, ao, _ = blocks
         minor = ctypes.c_int()
         ng = len(self._gamma)
         T = np.empty((ng, ng))
@@ -254,12 +260,9 @@ class SchurFactor:
                 vals = np.array(v, dtype=np.float64)
         else:
             vals = np.zeros(0)
-        counts = np.array(comm.allgather(len(vals)), dtype=np.int64)
-        allpos = np.empty(int(counts.sum()), dtype=np.int64)
-        allval = np.empty(int(counts.sum()))
-        comm.Allgatherv([self._opos, MPI.INT64_T], [allpos, counts, MPI.INT64_T])
-        comm.Allgatherv([vals, MPI.DOUBLE], [allval, counts, MPI.DOUBLE])
-        S.ravel()[allpos] += allval
+        allval = np.empty(len(self._allpos))
+        comm.Allgatherv([vals, MPI.DOUBLE], [allval, self._ocounts, MPI.DOUBLE])
+        S.ravel()[self._allpos] += allval
         status = lib.pfs_dense_factor(self._nG, _ptr(S))
         return bool(comm.allreduce(1 if status else 0, op=MPI.MAX))
 
