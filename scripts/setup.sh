@@ -59,7 +59,7 @@ echo "setup: installing pfpetsc (editable, with test extras; numpy ${NPMAJ}.x)"
 # itself uses. Without it the 2-rank solves fall back to the factor on rank 0, so a failed
 # build is a warning.
 build_native() {
-    gcc -O2 -shared -fPIC -I/usr/include/suitesparse "$NATIVE_SRC" -lcholmod -llapack -lblas \
+    gcc -O3 -fopenmp-simd -shared -fPIC -I/usr/include/suitesparse "$NATIVE_SRC" -lcholmod -llapack -lblas \
         -o "$NATIVE_LIB.tmp" && mv "$NATIVE_LIB.tmp" "$NATIVE_LIB"
 }
 if [ ! -f "$NATIVE_LIB" ] || [ "$NATIVE_SRC" -nt "$NATIVE_LIB" ]; then

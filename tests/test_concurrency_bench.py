@@ -42,7 +42,9 @@ def test_concurrency_reports_every_kernel_alone_and_in_pairs(tmp_path):
     assert "3600 rows, 17760 nonzeros" in res.stdout
     rows = re.findall(r"^\| (\w+) \| ([\d.e+-]+) \| ([\d.e+-]+) \| ([\d.]+) \|$", res.stdout,
                       re.M)
-    assert [r[0] for r in rows] == ["matmult", "matsolve", "factor", "axpy_20M"]
+    from pfpetsc.solvers import schur_factor
+    sweeps = ["sweeps"] if schur_factor.available() else []
+    assert [r[0] for r in rows] == ["matmult", "matsolve"] + sweeps + ["factor", "axpy_20M"]
     for name, alone, both, ratio in rows:
         alone, both, ratio = float(alone), float(both), float(ratio)
         assert alone > 0 and both > 0, name

@@ -39,9 +39,8 @@ def _ksp(A, kind):
         ksp.getPC().setPythonContext(schur_factor.SchurFactor())
         return ksp
     # the reference: the whole CHOLMOD factor (on rank 0 of several), CG to round-off
-    from pfpetsc.solvers.newton import factor_options
     nranks = A.getComm().getSize()
-    opts = factor_options(1) if nranks == 1 else {
+    opts = {"pc_type": "cholesky", "pc_factor_mat_solver_type": "cholmod"} if nranks == 1 else {
         "pc_type": "telescope", "pc_telescope_reduction_factor": nranks,
         "telescope_pc_type": "cholesky", "telescope_pc_factor_mat_solver_type": "cholmod"}
     opts.update({"ksp_type": "cg", "ksp_rtol": 1e-14, "ksp_atol": 0.0,
@@ -93,6 +92,28 @@ def test_schur_factor_solves_the_u_jacobian_and_the_damage_hessian_exactly():
     _check_exact(sim.disp.A, rng)
     A, _ = damage_hessian_paths(sim.dmg, rng)
     _check_exact(A, rng)
+
+
+@pytest.mark.mpi
+def test_the_baseline_sweeps_give_the_vectorized_ones_result():
+    """The triangular sweeps are compiled for AVX2 + FMA and for the baseline, chosen at run
+    time; a CPU without AVX2 runs the baseline ones, which must solve alike."""
+    sim, rng = _simulation()
+    ksp, b, x = _check_exact(sim.disp.A, rng)
+    lib = schur_factor._lib()
+    try:
+        has_avx2 = lib.pfs_sweeps_baseline(1)
+        y = _solve(ksp, b)
+    finally:
+        lib.pfs_sweeps_baseline(0)
+    r = b.duplicate()
+    sim.disp.A.mult(y, r)
+    r.axpy(-1.0, b)
+    assert r.norm() <= 1e-10 * b.norm()
+    y.axpy(-1.0, x)
+    assert y.norm() <= 1e-12 * x.norm()
+    if has_avx2:    # another summation order: equal to round-off, not bit for bit
+        assert y.norm() > 0.0
 
 
 @pytest.mark.mpi

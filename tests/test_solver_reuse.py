@@ -519,11 +519,10 @@ def test_snes_preconditioner_lag_keeps_or_rebuilds():
 def test_damage_default_options_pick_the_factor_only_where_it_pays():
     from pfpetsc.solvers.bounded import DAMAGE_DIRECT_MIN, damage_default_options
     assert damage_default_options(DAMAGE_DIRECT_MIN - 1, 1)["pc_type"] == "jacobi"
-    big = damage_default_options(DAMAGE_DIRECT_MIN, 1)
-    assert (big["pc_type"], big["pc_factor_mat_solver_type"]) == ("cholesky", "cholmod")
-    two = damage_default_options(DAMAGE_DIRECT_MIN, 2)
-    assert (two["pc_type"], two["pc_python_type"]) == (
-        "python", "pfpetsc.solvers.schur_factor.SchurFactor")
+    for n in (1, 2):     # CHOLMOD's factor with pfpetsc's sweeps (and interface, on 2)
+        big = damage_default_options(DAMAGE_DIRECT_MIN, n)
+        assert (big["pc_type"], big["pc_python_type"]) == (
+            "python", "pfpetsc.solvers.schur_factor.SchurFactor")
     assert damage_default_options(DAMAGE_DIRECT_MIN - 1, 2)["pc_type"] == "jacobi"
     assert damage_default_options(10 * DAMAGE_DIRECT_MIN, 3)["pc_type"] == "jacobi"
 
@@ -576,12 +575,12 @@ def test_damage_solve_on_a_reused_factor_matches_jacobi():
 
 def test_displacement_default_solver_per_size_and_rank_count():
     from pfpetsc.solvers.newton import FACTOR_MAX_RANKS, default_options, direct_limit
-    one = default_options(1000, 1e-9, 1)
-    assert (one["pc_type"], one["pc_factor_mat_solver_type"]) == ("cholesky", "cholmod")
-    # each rank's block factored, the interface through its Schur complement
-    two = default_options(1000, 1e-9, FACTOR_MAX_RANKS)
-    assert (two["pc_type"], two["pc_python_type"]) == (
-        "python", "pfpetsc.solvers.schur_factor.SchurFactor")
+    # each rank's block factored, the interface through its Schur complement (on one rank
+    # the whole factor with pfpetsc's own triangular sweeps)
+    for n in (1, FACTOR_MAX_RANKS):
+        opts = default_options(1000, 1e-9, n)
+        assert (opts["pc_type"], opts["pc_python_type"]) == (
+            "python", "pfpetsc.solvers.schur_factor.SchurFactor")
     many = default_options(1000, 1e-9, FACTOR_MAX_RANKS + 1)
     assert (many["pc_type"], many["pc_factor_mat_solver_type"]) == ("cholesky", "mumps")
     for n in (1, 2, 8):
@@ -589,13 +588,14 @@ def test_displacement_default_solver_per_size_and_rank_count():
         assert default_options(direct_limit(n), 1e-9, n)["pc_type"] != "gamg"
         assert default_options(1000, 1e-9, n)["ksp_norm_type"] == "unpreconditioned"
     # the energy line search picks the step and `basic` takes it; bt without it
-    assert one["snes_linesearch_type"] == "basic"
+    assert default_options(1000, 1e-9, 1)["snes_linesearch_type"] == "basic"
     assert default_options(1000, 1e-9, 1, energy_linesearch=False)["snes_linesearch_type"] == "bt"
 
 
 def test_two_ranks_fall_back_to_the_factor_on_rank_0_without_the_native_library(monkeypatch):
-    """Without libpfschur.so (no compiler at set-up) 2 ranks take the whole CHOLMOD factor
-    on rank 0, and the library's absence is an error that says how to build it."""
+    """Without libpfschur.so (no compiler at set-up) 1 rank takes PETSc's CHOLMOD factor, 2
+    ranks the whole CHOLMOD factor on rank 0, and the library's absence is an error that
+    says how to build it."""
     from pfpetsc.solvers import schur_factor
     from pfpetsc.solvers.newton import factor_options
     assert schur_factor.available()          # scripts/setup.sh built it here
@@ -605,6 +605,8 @@ def test_two_ranks_fall_back_to_the_factor_on_rank_0_without_the_native_library(
         assert not schur_factor.available()
         with pytest.raises(schur_factor.NativeMissing, match="make setup"):
             schur_factor._lib()
+        one = factor_options(1)
+        assert (one["pc_type"], one["pc_factor_mat_solver_type"]) == ("cholesky", "cholmod")
         two = factor_options(2)
         assert (two["pc_type"], two["pc_telescope_reduction_factor"], two["telescope_pc_type"],
                 two["telescope_pc_factor_mat_solver_type"]) == (
@@ -633,7 +635,7 @@ def test_direct_limit_is_what_fits_in_the_memory_share_never_below_one_million()
     assert direct_limit(3, 10 ** 6 * gib) == DIRECT_LIMIT         # MUMPS: not measured
     assert physical_memory() > gib
     n = 2_000_000
-    assert default_options(n, 1e-9, 1, limit=direct_limit(1, 64 * gib))["pc_type"] == "cholesky"
+    assert default_options(n, 1e-9, 1, limit=direct_limit(1, 64 * gib))["pc_type"] == "python"
     assert default_options(n, 1e-9, 1, limit=direct_limit(1, 4 * gib))["pc_type"] == "gamg"
     assert check(["-u_direct_limit", "2e6"]) == ["-u_direct_limit '2e6': expected an integer >= 0"]
     assert check(["-u_direct_limit", "-5"]) == ["-u_direct_limit '-5': expected an integer >= 0"]

@@ -227,10 +227,12 @@ def test_switching_factor_gives_the_plain_factor_results(plate_msh, tmp_path, mo
     inexact intermediate ones need so few CG iterations on old factors that this coarse
     crack step no longer makes factors short-lived."""
     from petsc4py import PETSc
-    from pfpetsc.solvers import bounded
+    from pfpetsc.solvers import bounded, schur_factor
     if PETSc.COMM_WORLD.getSize() != 1:
-        pytest.skip("the switching factor is the one-rank default")
+        pytest.skip("the switching factor is a one-rank default")
     monkeypatch.setattr(bounded, "DAMAGE_DIRECT_MIN", 0)   # the d-solve on a factor too
+    # it is the one-rank default where schur_factor.py's library is missing
+    monkeypatch.setattr(schur_factor, "available", lambda: False)
     db = PETSc.Options()
     db["u_forcing"] = db["d_forcing"] = "0"
     try:

@@ -10,6 +10,9 @@
  * Schur complement, one backward sweep (pfs_expand: L^T z = [y_I; L_GG^T x_G]), the same
  * work as one solve on the rank's own block. Nothing here communicates.
  *
+ * The sweeps are this file's own loops over the supernodes, not cholmod_solve (see
+ * `lsolve` below).
+ *
  * Built by scripts/setup.sh (gcc, -lcholmod -llapack); loaded with ctypes
  * (pfpetsc/solvers/schur_factor.py). Indices are 32-bit, as PETSc's here.
  */
@@ -33,8 +36,91 @@ typedef struct {
     int *gperm;           /* gperm[k]: the caller's interface index at permuted position ni+k */
     double *Lgg;          /* ng x ng, column-major, permuted interface order */
     double *t;            /* ng */
-    cholmod_dense *B, *X, *Y, *E;
+    double *y;            /* n: the forward sweep, kept for pfs_expand */
+    double *w;            /* the largest supernode's rows */
 } pfs;
+
+/* The triangular sweeps L y = c and L^T z = y on the supernodal factor, in place.
+ * cholmod_solve calls BLAS (dtrsv, dgemv) on every supernode, and a 2D mesh's supernodes
+ * are small (11 columns on average at 66k dofs): its solve streamed the factor at 6-7 GB/s
+ * on this machine's AMD EPYC, against 18 GB/s of read bandwidth. These loops run each
+ * supernode's columns straight through, the reductions vectorized (omp simd: another
+ * summation order, the same result to round-off): a solve on the same-problem plate's
+ * u-operator took 8.8-9.8 ms against 11.5-13.1 ms at 66k rows, 36.6-38.7 against
+ * 47.7-48.1 ms at 264k (scripts/bench/factor_choice.py, `schur-factor` against `cholmod`).
+ * w: the supernode's rows. Compiled twice, for AVX2 + FMA and for the baseline, and chosen
+ * at run time. */
+#define PFS_SWEEPS(SUFFIX, ATTR)                                                         \
+ATTR static void lsolve_##SUFFIX(const cholmod_factor *L, double *x, double *w)          \
+{                                                                                        \
+    const int *Super = L->super, *Lpi = L->pi, *Lpx = L->px, *Ls = L->s;                 \
+    const double *Lx = L->x;                                                             \
+    for (size_t s = 0; s < L->nsuper; s++) {                                             \
+        const int k1 = Super[s], nc = Super[s + 1] - k1, psi = Lpi[s];                   \
+        const int nr = Lpi[s + 1] - psi;                                                 \
+        const int *rows = Ls + psi;                                                      \
+        const double *B = Lx + Lpx[s];                                                   \
+        for (int i = 0; i < nc; i++) w[i] = x[k1 + i];                                   \
+        for (int i = nc; i < nr; i++) w[i] = 0.0;                                        \
+        for (int j = 0; j < nc; j++) {                                                   \
+            const double *c = B + (size_t)j * nr;                                        \
+            const double wj = w[j] / c[j];                                               \
+            w[j] = wj;                                                                   \
+            _Pragma("omp simd")                                                          \
+            for (int i = j + 1; i < nr; i++) w[i] -= c[i] * wj;                          \
+        }                                                                                \
+        for (int i = 0; i < nc; i++) x[k1 + i] = w[i];                                   \
+        for (int i = nc; i < nr; i++) x[rows[i]] += w[i];                                \
+    }                                                                                    \
+}                                                                                        \
+ATTR static void ltsolve_##SUFFIX(const cholmod_factor *L, double *x, double *w)         \
+{                                                                                        \
+    const int *Super = L->super, *Lpi = L->pi, *Lpx = L->px, *Ls = L->s;                 \
+    const double *Lx = L->x;                                                             \
+    for (size_t s = L->nsuper; s-- > 0;) {                                               \
+        const int k1 = Super[s], nc = Super[s + 1] - k1, psi = Lpi[s];                   \
+        const int nr = Lpi[s + 1] - psi;                                                 \
+        const int *rows = Ls + psi;                                                      \
+        const double *B = Lx + Lpx[s];                                                   \
+        for (int i = 0; i < nc; i++) w[i] = x[k1 + i];                                   \
+        for (int i = nc; i < nr; i++) w[i] = x[rows[i]];                                 \
+        for (int j = nc - 1; j >= 0; j--) {                                              \
+            const double *c = B + (size_t)j * nr;                                        \
+            double a = 0.0;                                                              \
+            _Pragma("omp simd reduction(+:a)")                                           \
+            for (int i = j + 1; i < nr; i++) a += c[i] * w[i];                           \
+            w[j] = (w[j] - a) / c[j];                                                    \
+        }                                                                                \
+        for (int i = 0; i < nc; i++) x[k1 + i] = w[i];                                   \
+    }                                                                                    \
+}
+
+PFS_SWEEPS(base, )
+static int baseline_only = 0;
+
+/* 1: the baseline sweeps even where AVX2 is there (tests compare both); returns whether
+ * the AVX2 ones exist here */
+int pfs_sweeps_baseline(int on);
+#if defined(__x86_64__) && defined(__GNUC__)
+PFS_SWEEPS(avx2, __attribute__((target("avx2,fma"))))
+static int has_avx2(void)
+{
+    static int known = -1;
+    if (known < 0) {
+        __builtin_cpu_init();
+        known = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+    }
+    return known;
+}
+static int use_avx2(void) { return !baseline_only && has_avx2(); }
+int pfs_sweeps_baseline(int on) { baseline_only = on; return has_avx2(); }
+#define LSOLVE(L, x, w) (use_avx2() ? lsolve_avx2(L, x, w) : lsolve_base(L, x, w))
+#define LTSOLVE(L, x, w) (use_avx2() ? ltsolve_avx2(L, x, w) : ltsolve_base(L, x, w))
+#else
+int pfs_sweeps_baseline(int on) { baseline_only = on; return 0; }
+#define LSOLVE(L, x, w) lsolve_base(L, x, w)
+#define LTSOLVE(L, x, w) ltsolve_base(L, x, w)
+#endif
 
 static int analyze(pfs *s, const int *perm, int postorder)
 {
@@ -62,14 +148,12 @@ void pfs_free(pfs *s)
 {
     if (!s) return;
     cholmod_free_factor(&s->L, &s->c);
-    cholmod_free_dense(&s->B, &s->c);
-    cholmod_free_dense(&s->X, &s->c);
-    cholmod_free_dense(&s->Y, &s->c);
-    cholmod_free_dense(&s->E, &s->c);
     cholmod_finish(&s->c);
     free(s->gperm);
     free(s->Lgg);
     free(s->t);
+    free(s->y);
+    free(s->w);
     free(s);
 }
 
@@ -147,8 +231,15 @@ pfs *pfs_new(int n, const int *ia, const int *ja, int ng, const int *gamma, int 
         if (analyze(s, perm, 0)) goto fail_quiet;
         if (interface_last(s, gidx)) { *info = -2; goto fail_quiet; }
     }
-    s->B = cholmod_allocate_dense((size_t)n, 1, (size_t)n, CHOLMOD_REAL, &s->c);
-    if (!s->B) { *info = -3; goto fail_quiet; }
+    if (!s->L->is_super) goto fail_quiet;   /* the sweeps below need supernodes */
+    size_t maxrows = 1;
+    for (size_t k = 0; k < s->L->nsuper; k++) {
+        size_t nr = (size_t)(((int *)s->L->pi)[k + 1] - ((int *)s->L->pi)[k]);
+        if (nr > maxrows) maxrows = nr;
+    }
+    s->y = malloc(sizeof(double) * (size_t)(n > 0 ? n : 1));
+    s->w = malloc(sizeof(double) * maxrows);
+    if (!s->y || !s->w) { *info = -3; goto fail_quiet; }
     free(gidx); free(inner); free(perm);
     *info = 0;
     return s;
@@ -210,21 +301,14 @@ int pfs_schur(pfs *s, double *T)
     return 0;
 }
 
-static int solve(pfs *s, int sys)
-{
-    if (!cholmod_solve2(sys, s->L, s->B, NULL, &s->X, NULL, &s->Y, &s->E, &s->c)) return -1;
-    return s->c.status < 0 ? -1 : 0;
-}
-
 /* Forward sweep of b (n, the caller's order); g (ng, the caller's interface order) gets the
  * condensed right-hand side b_G - A_GI A_II^-1 b_I. The sweep is kept for pfs_expand. */
 int pfs_condense(pfs *s, const double *b, double *g)
 {
     const int *P = (const int *)s->L->Perm;
-    double *bx = s->B->x;
+    double *bx = s->y;
     for (int k = 0; k < s->n; k++) bx[k] = b[P[k]];
-    if (solve(s, CHOLMOD_L)) return -1;
-    memcpy(bx, s->X->x, sizeof(double) * (size_t)s->n);   /* y, kept in B */
+    LSOLVE(s->L, bx, s->w);
     const int ng = s->ng, inc = 1;
     if (ng == 0) return 0;
     memcpy(s->t, bx + s->ni, sizeof(double) * (size_t)ng);
@@ -238,16 +322,15 @@ int pfs_condense(pfs *s, const double *b, double *g)
 int pfs_expand(pfs *s, const double *xg, double *x)
 {
     const int ng = s->ng, inc = 1;
-    double *bx = s->B->x;
+    double *bx = s->y;
     if (ng > 0) {
         for (int k = 0; k < ng; k++) s->t[k] = xg[s->gperm[k]];
         dtrmv_("L", "T", "N", &ng, s->Lgg, &ng, s->t, &inc);
         memcpy(bx + s->ni, s->t, sizeof(double) * (size_t)ng);
     }
-    if (solve(s, CHOLMOD_Lt)) return -1;
+    LTSOLVE(s->L, bx, s->w);
     const int *P = (const int *)s->L->Perm;
-    const double *xx = s->X->x;
-    for (int k = 0; k < s->n; k++) x[P[k]] = xx[k];
+    for (int k = 0; k < s->n; k++) x[P[k]] = bx[k];
     return 0;
 }
 

@@ -86,14 +86,20 @@ SCHUR_FACTOR = "pfpetsc.solvers.schur_factor.SchurFactor"
 
 
 def factor_options(nranks: int) -> dict:
-    """The Cholesky preconditioner for `nranks` ranks (u- and d-solves alike): CHOLMOD on
-    one rank; up to FACTOR_MAX_RANKS a CHOLMOD factor of each rank's block with the
-    interface's dense Schur complement (schur_factor.py), or the whole CHOLMOD factor on
-    rank 0 where its library was not built; MUMPS above."""
-    if nranks == 1:
-        return {"pc_type": "cholesky", "pc_factor_mat_solver_type": "cholmod"}
+    """The Cholesky preconditioner for `nranks` ranks (u- and d-solves alike): up to
+    FACTOR_MAX_RANKS a CHOLMOD factor of each rank's block with the interface's dense Schur
+    complement (schur_factor.py; on one rank the whole factor, with no interface), where
+    its library was built; else PETSc's CHOLMOD factor (on one rank; on 2 the whole factor
+    on rank 0); MUMPS above.
+
+    On one rank schur_factor.py is PETSc's CHOLMOD factor with faster triangular sweeps of
+    its own (schur_cholmod.c): the same-problem plate at 100k unknowns, the full curve,
+    28.7 / 34.8 s against 39.7 / 41.5 s (alternated, 2026-12-18, docs/solvers.md "Own
+    triangular sweeps"), the same stresses to 1e-9."""
     if nranks <= FACTOR_MAX_RANKS and schur_factor.available():
         return {"pc_type": "python", "pc_python_type": SCHUR_FACTOR}
+    if nranks == 1:
+        return {"pc_type": "cholesky", "pc_factor_mat_solver_type": "cholmod"}
     if nranks <= FACTOR_MAX_RANKS:
         return {"pc_type": "telescope", "pc_telescope_reduction_factor": nranks,
                 "telescope_pc_type": "cholesky",
@@ -121,9 +127,9 @@ def default_options(nglobal: int, atol: float, nranks: int = 1,
             "ksp_norm_type": "unpreconditioned"}
     if nglobal <= limit:
         # CG on a (possibly old) factor: with a fresh one it stops after one iteration.
-        # CHOLMOD on one rank: its triangular solves take half the time of MUMPS's, and
-        # with a reused factor those are most of the linear algebra; on 2 ranks the same
-        # factor on each rank (above), MUMPS on more.
+        # CHOLMOD's factor up to FACTOR_MAX_RANKS (factor_options): its triangular solves
+        # take half the time of MUMPS's, and with a reused factor those are most of the
+        # linear algebra; MUMPS on more ranks.
         opts["ksp_max_it"] = 60
         opts.update(factor_options(nranks))
     else:
@@ -181,9 +187,10 @@ def scaled_atol(scale: float, rel: float = ATOL_REL) -> float:
 
 
 def use_switching(prefix: str, nranks: int, reuse: bool, nglobal: int) -> bool:
-    """The switching CHOLMOD/MUMPS factor (switching.py) replaces the default one-rank
-    CHOLMOD factor of an operator of `nglobal` rows up to SWITCH_MAX_DOFS, unless the user
-    chose the preconditioner; `-<prefix>pc_switch true|false` decides at any size."""
+    """The switching CHOLMOD/MUMPS factor (switching.py) replaces PETSc's one-rank CHOLMOD
+    factor, the default where schur_factor.py's library is missing, of an operator of
+    `nglobal` rows up to SWITCH_MAX_DOFS, unless the user chose the preconditioner;
+    `-<prefix>pc_switch true|false` decides at any size."""
     opts = PETSc.Options(prefix)
     return (nranks == 1 and reuse
             and get_bool(prefix, "pc_switch", nglobal <= SWITCH_MAX_DOFS)

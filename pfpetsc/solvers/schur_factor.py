@@ -61,7 +61,8 @@ def _lib() -> ctypes.CDLL:
            "pfs_factor": (I, [P, P, IP]), "pfs_schur": (I, [P, P]),
            "pfs_condense": (I, [P, P, P]), "pfs_expand": (I, [P, P, P]),
            "pfs_factor_entries": (D, [P]),
-           "pfs_dense_factor": (I, [I, P]), "pfs_dense_solve": (I, [I, P, P])}
+           "pfs_dense_factor": (I, [I, P]), "pfs_dense_solve": (I, [I, P, P]),
+           "pfs_sweeps_baseline": (I, [I])}
     for name, (res, args) in sig.items():
         f = getattr(lib, name)
         f.restype, f.argtypes = res, args

@@ -13,6 +13,10 @@ PROBE_EVERY-th update reuses the last factor once; if CG then needs at most PROB
 iterations the damage has calmed down and CHOLMOD's reused factors take over again.
 Each package keeps its symbolic factorization, so a switch costs one numeric
 factorization, as a rebuild does anyway.
+
+Since 2026-12-18 it is used only where schur_factor.py's library was not built: that
+factor's own triangular sweeps are faster than either package's, and on the AMD EPYC this
+VM now has the switch gained nothing (below).
 """
 from __future__ import annotations
 

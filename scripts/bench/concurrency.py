@@ -11,7 +11,9 @@ The driver starts the worker (this file with --worker) once alone and then twice
 same time (``mpirun -n 2``, each rank on its own copy of the matrix through COMM_SELF: no
 communication, only shared hardware). Each worker times, after a warm-up, MatMult
 (sparse matrix-vector product: bandwidth-bound), a CHOLMOD numeric factorization and its
-triangular solves (MatSolve: bandwidth- and latency-bound), and a vector AXPY stream.
+triangular solves (MatSolve: bandwidth- and latency-bound), pfpetsc's own triangular
+sweeps on the same kind of factor (`sweeps`, schur_factor.py, where its library is built),
+and a vector AXPY stream.
 Reported: the time per call alone, with two at once (the slower worker), and their
 ratio: 1.0 means the second core costs the first nothing, 2.0 that the two share one
 core's worth of memory traffic. Each time is the median of --reps calls.
@@ -43,6 +45,15 @@ def worker(path: str, reps: int) -> dict:
     pc.setFactorSolverType("cholmod")
     ksp.setUp()
     z = x.duplicate()
+    # the default factor since 2026-12-18: CHOLMOD's, with pfpetsc's own sweeps
+    from pfpetsc.solvers import schur_factor
+    sweeps = None
+    if schur_factor.available():
+        sweeps = PETSc.PC().create(PETSc.COMM_SELF)
+        sweeps.setType("python")
+        sweeps.setPythonContext(schur_factor.SchurFactor())
+        sweeps.setOperators(A)
+        sweeps.setUp()
 
     def med(fn, n):
         fn()                                    # warm-up
@@ -71,6 +82,8 @@ def worker(path: str, reps: int) -> dict:
            "matsolve_s": med(lambda: pc.apply(x, z), reps),
            "factor_s": med(refactor, max(3, reps // 4)),
            "axpy_20M_s": med(lambda: big.axpy(1.5, big2), reps)}
+    if sweeps is not None:
+        out["sweeps_s"] = med(lambda: sweeps.apply(x, z), reps)
     return out
 
 
@@ -112,7 +125,9 @@ def main(argv=None) -> int:
           f"{time.strftime('%Y-%m-%d %H:%M')}, {os.cpu_count()} cores")
     print("| kernel | alone [ms] | two at once, slower [ms] | ratio |")
     print("|---|---|---|---|")
-    for k in ("matmult_s", "matsolve_s", "factor_s", "axpy_20M_s"):
+    for k in ("matmult_s", "matsolve_s", "sweeps_s", "factor_s", "axpy_20M_s"):
+        if k not in alone:
+            continue
         both = max(p[k] for p in pair)
         print(f"| {k[:-2]} | {alone[k] * 1e3:.4g} | {both * 1e3:.4g} | {both / alone[k]:.2f} |")
     return 0

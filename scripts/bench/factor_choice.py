@@ -31,6 +31,8 @@ CANDIDATES = {
     "umfpack": ("lu", "umfpack", {}),
     "superlu": ("lu", "superlu", {}),
     "petsc-nd": ("cholesky", "petsc", {"pc_factor_mat_ordering_type": "nd"}),
+    # CHOLMOD's factor with pfpetsc's own triangular sweeps (on one rank: no interface)
+    "schur-factor": ("python", None, {"pc_python_type": "pfpetsc.solvers.schur_factor.SchurFactor"}),
 }
 
 
@@ -72,7 +74,8 @@ def main():
         ksp.setType("preonly")
         pc = ksp.getPC()
         pc.setType(pc_type)
-        pc.setFactorSolverType(solver)
+        if solver is not None:
+            pc.setFactorSolverType(solver)
         ksp.setFromOptions()
         before = memory_mib()
         t = time.perf_counter()
