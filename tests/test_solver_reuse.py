@@ -162,11 +162,62 @@ def test_element_scatter_adds_blocks_of_cells_like_the_whole_array(symmetric):
     assert np.allclose(_dense(A), ref, rtol=0, atol=1e-14)
 
 
+@pytest.mark.parametrize("symmetric", [False, True])
+def test_weighted_sum_in_place_equals_per_element_insertion(symmetric):
+    """add_weighted (sum_c w_c K_c through a sparse product per block of the matrix) gives
+    the matrix of per-element insertion of w_c K_c, constrained dofs dropped; it adds
+    (twice: twice the matrix), follows new weights, and rebuilds for another K. A matrix
+    not written in place takes `add`; a non-symmetric layout with a cell that repeats a
+    dof is refused (one matrix entry could not hold its two entries)."""
+    rng = np.random.default_rng(11)
+    n_cells, n = 13, 9
+    dofs = np.array([rng.choice(n, 3, replace=False) for _ in range(n_cells)])
+    dofs[2, 1] = dofs[6, 0] = -1
+    dofs = dofs.astype(PETSc.IntType)
+    K = _sym(rng, n_cells, 3)
+    Kl = _upper(K) if symmetric else K
+    sc = ElementScatter(dofs, n, symmetric=symmetric)
+    A = _on_pattern(sc, n)
+    sc.add(A, Kl)                                  # decides the in-place path
+    A.assemble()
+    assert sc._mat_order(A) is not None
+    for w in (rng.uniform(0.1, 2.0, n_cells), rng.uniform(0.1, 2.0, n_cells)):
+        ref = _reference(dofs, K * w[:, None, None], n)
+        assert np.abs(ref).sum() > 0
+        A.zeroEntries()
+        sc.add_weighted(A, Kl, w)
+        A.assemble()
+        assert sc._mat_order(A).weighted is not None
+        assert np.allclose(_dense(A), ref, rtol=0, atol=1e-13)
+    sc.add_weighted(A, Kl, w)
+    A.assemble()
+    assert np.allclose(_dense(A), 2.0 * ref, rtol=0, atol=1e-13)
+    K2 = 3.0 * Kl                                  # another array: built anew
+    A.zeroEntries()
+    sc.add_weighted(A, K2, w)
+    A.assemble()
+    assert sc._mat_order(A).weighted[0] is K2
+    assert np.allclose(_dense(A), 3.0 * ref, rtol=0, atol=1e-12)
+    Z = PETSc.Mat().createAIJ([n, n], nnz=n, comm=PETSc.COMM_SELF)   # not assembled
+    ident = PETSc.LGMap().create(np.arange(n, dtype=PETSc.IntType), comm=PETSc.COMM_SELF)
+    Z.setLGMap(ident, ident)
+    sc.add_weighted(Z, Kl, w)
+    Z.assemble()
+    assert np.allclose(_dense(Z), ref, rtol=0, atol=1e-13)
+    if not symmetric:
+        rep = np.array([[0, 1, 0], [1, 2, 3]], dtype=PETSc.IntType)
+        sr = ElementScatter(rep, 4)
+        B = _on_pattern(sr, 4)
+        with pytest.raises(ValueError, match="repeats a dof"):
+            sr.add_weighted(B, np.ones((2, 3, 3)), np.ones(2))
+
+
 @pytest.mark.parametrize("split", ["spectral", "hybrid"])
 def test_bulk_jacobian_in_blocks_equals_the_whole_array_sum(split, monkeypatch):
     """Above LARGE_CELLS the bulk Jacobian is summed in blocks of cells: the same
     matrix (to round-off) as the whole-array sum, for a split with element matrices
-    B^T C B and one with g K0."""
+    B^T C B and one with g K0 (above WEIGHTED_CELLS, where its sparse product is not
+    used)."""
     import pfpetsc.fem.assembly as asm
     import pfpetsc.fem.scatter as scatter_mod
     sc = params(**{"mesh.h_fine": 0.002, "mesh.h_coarse": 0.01, "model.split": split})
@@ -179,6 +230,7 @@ def test_bulk_jacobian_in_blocks_equals_the_whole_array_sum(split, monkeypatch):
     mats = []
     for limit, block in ((10 ** 9, None), (0, 5)):
         monkeypatch.setattr(scatter_mod, "LARGE_CELLS", limit)
+        monkeypatch.setattr(scatter_mod, "WEIGHTED_CELLS", 0)   # not the g K0 product
         if block is not None:
             monkeypatch.setattr(asm, "_CELL_BLOCK", block)
         b._last = None
@@ -749,6 +801,8 @@ def test_jacobians_in_place_on_every_rank_equal_the_general_path(split):
     sc = P.bulk.scatter
     plan = sc._mat_order(P.A)
     assert plan is not None and sc.cols is None
+    # the g K0 split through the sparse product per block (add_weighted)
+    assert (plan.weighted is not None) == (split == "hybrid")
     nranks = PETSc.COMM_WORLD.getSize()
     assert len(plan.orders) == (1 if nranks == 1 else 2)
     if nranks > 1:                       # rows owned elsewhere exist and are sent

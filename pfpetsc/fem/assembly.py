@@ -18,6 +18,7 @@ from petsc4py import PETSc
 from ..physics import elasticity as el
 from ..physics.interface import InterfaceLaw
 from .scatter import INT, ElementScatter, add_element_matrices
+from . import scatter as scatter_mod
 
 
 def p1_gradients(x: np.ndarray):
@@ -275,7 +276,9 @@ class BulkOperator:
             # the tangent is g C0 whatever u is: the element matrices g_e K0_e, with K0
             # computed once (168 bytes per cell) instead of B^T C B every time
             K0, g = self._k0(), self.degradation(d)
-            if not self.scatter.large:           # else summed by blocks (LARGE_CELLS)
+            if self.scatter.ncells <= scatter_mod.WEIGHTED_CELLS:
+                self.scatter.add_weighted(A, K0, g)
+            elif not self.scatter.large:         # else summed by blocks (LARGE_CELLS)
                 self.scatter.add(A, K0 * g)
             else:
                 self.scatter.add_blocks(A, ((c, K0[:, c] * g[c]) for c in self._blocks()))

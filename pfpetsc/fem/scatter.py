@@ -18,6 +18,10 @@ _CHUNK = 1 << 19      # entries per block of the in-place paths
 # int32 (4 bytes per matrix entry less, 0.12 KiB per cell for the bulk; its gathers take
 # about 45 % longer). Measured on rve-tension, docs/rve.md ("The first step's peak").
 LARGE_CELLS = 500_000
+# Up to this many cells per rank a `g K0` bulk is summed by add_weighted's sparse product,
+# which holds 432 bytes per cell more than the element matrices summed by blocks (0.4 GiB
+# at the limit) for 1.7-2.7x less time per Jacobian (docs/bench/scaling_status.md).
+WEIGHTED_CELLS = 1_000_000
 
 
 def add_element_matrices(A: PETSc.Mat, dofs: np.ndarray, K: np.ndarray) -> None:
@@ -134,6 +138,73 @@ class ElementScatter:
     def add(self, A: PETSc.Mat, K: np.ndarray) -> None:
         """Add the element matrices K (the layout of the class docstring) into A."""
         self._add_summed(A, lambda nbins: self._summed_whole(K, nbins))
+
+    def add_weighted(self, A: PETSc.Mat, K: np.ndarray, w: np.ndarray) -> None:
+        """Add sum_c w[c] K_c into A, for element matrices K (this layout) that stay the
+        same array from call to call (the undegraded stiffness of `g K0` splits) and cell
+        weights w. On a matrix written in place, one sparse product per block of A: a
+        matrix of A's stored entries by cells whose entries are K's (built once per A and
+        K, 432 bytes per cell), applied to w and added into the value array. That is one
+        pass over K's values in A's order, where `add` writes K * w, sums it per pair with a
+        bincount into random bins and gathers the sums in A's order: 2.7x less time at
+        437k cells per rank (docs/bench/scaling_status.md). Any other matrix: `add`."""
+        plan = self._mat_order(A)
+        if plan is None:
+            self.add(A, K * w if self.symmetric else K * w[:, None, None])
+            return
+        if plan.weighted is None or plan.weighted[0] is not K:
+            plan.weighted = (K, *self._weighted_sum(plan, K))
+        _, blocks, ghost = plan.weighted
+        wv = PETSc.Vec().createWithArray(np.ascontiguousarray(w, dtype=float),
+                                         comm=PETSc.COMM_SELF)
+        for handle, order, M in zip(plan.handles(A), plan.orders, blocks):
+            if M is None:
+                continue
+            with seqaij_values(handle, len(order)) as a:
+                av = PETSc.Vec().createWithArray(a, comm=PETSc.COMM_SELF)
+                M.multAdd(wv, av, av)
+                av.destroy()
+        if ghost is not None:
+            indptr, cols, M = ghost
+            A.setValuesLocalCSR(indptr, cols, _mult(M, wv), addv=ADD)
+        wv.destroy()
+
+    def _weighted_sum(self, plan: "InPlace", K: np.ndarray):
+        """The per-block matrices of add_weighted: row j of a block's holds the element
+        entries that sum into its stored entry j (A's order), their cells as columns."""
+        n = self.ncells
+        K = np.ascontiguousarray(K).reshape(self.shape)
+        perm = np.argsort(self.inv, kind="stable")     # the element entries by pair
+        count = np.bincount(self.inv, minlength=self.bins + 1)
+        first = np.concatenate([[0], np.cumsum(count)[:-1]])
+        # entry e of the (m, n) upper layout is cell e % n; of the (n, m*m) one, e // m*m
+        cell = (perm % n if self.symmetric else perm // self.entries_per_cell).astype(INT)
+        value = K[perm]
+        del perm
+        if not self.symmetric:
+            # a cell that repeats a dof puts two entries in one pair: one matrix entry
+            # would keep only one of them
+            pair = np.repeat(np.arange(len(count)), count)
+            same = (cell[1:] == cell[:-1]) & (pair[1:] == pair[:-1])
+            if np.any(same & (pair[1:] < self.npairs)):    # not the dropped entries' bin
+                raise ValueError("ElementScatter.add_weighted: a cell repeats a dof")
+            del pair, same
+
+        def rows_of(pairs):
+            c = count[pairs]
+            indptr = np.concatenate([[0], np.cumsum(c)]).astype(INT)
+            ent = np.arange(int(indptr[-1]), dtype=np.int64)
+            ent += np.repeat(first[pairs] - indptr[:-1], c)
+            return PETSc.Mat().createAIJ((len(pairs), n), comm=PETSc.COMM_SELF,
+                                         csr=(indptr, cell[ent], value[ent]))
+
+        blocks = [rows_of(np.asarray(o, dtype=np.int64)) if len(o) else None
+                  for o in plan.orders]
+        ghost = None
+        if plan.ghost is not None:
+            indptr, cols, src = plan.ghost
+            ghost = (indptr, cols, rows_of(np.asarray(src, dtype=np.int64)))
+        return blocks, ghost
 
     @property
     def large(self) -> bool:
@@ -333,10 +404,17 @@ class InPlace:
         self.orders = orders
         self.ghost = ghost
         self.state = state
+        self.weighted = None    # (K, block matrices, ghost rows') of add_weighted
 
     def handles(self, A: PETSc.Mat) -> list:
         """The blocks' handles, looked up at every use (the MPIAIJ's own)."""
         return [A.handle] if len(self.orders) == 1 else list(mpiaij_blocks(A)[:2])
+
+
+def _mult(M: PETSc.Mat, x: PETSc.Vec) -> np.ndarray:
+    y = M.createVecLeft()
+    M.mult(x, y)
+    return y.getArray()
 
 
 def _injective(m: np.ndarray) -> bool:
