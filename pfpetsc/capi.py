@@ -147,3 +147,17 @@ def pc_set_failed_reason(pc: PETSc.PC, reason: int) -> None:
     """PCSetFailedReason (for a Python preconditioner whose set-up failed: KSP then stops
     with DIVERGED_PCSETUP_FAILED)."""
     _check(_fn("PCSetFailedReason", _P, ctypes.c_int)(_P(pc.handle), ctypes.c_int(reason)))
+
+
+def release_free_memory() -> None:
+    """Give the heap's free pages back to the system (glibc's malloc_trim; nothing
+    elsewhere). After a set-up that frees large temporaries between allocations that
+    stay, glibc keeps the freed pages resident: 0.9 GiB after the first weighted product
+    of an 875k-cell plate (ElementScatter.add_weighted, docs/solvers.md)."""
+    try:
+        trim = ctypes.CDLL(None).malloc_trim
+    except (AttributeError, OSError):
+        return
+    trim.argtypes = [ctypes.c_size_t]
+    trim.restype = ctypes.c_int
+    trim(0)

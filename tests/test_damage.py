@@ -329,10 +329,14 @@ def total_energy(op, d, psi, k):
 
 
 def dense_hessian(space, op, psi):
+    """The Hessian assembled twice: the second time in place, as a run does (on a small
+    operator: through the weighted sum of its two fixed terms, ElementScatter.add_weighted)."""
     H = space.matrix()
-    H.zeroEntries()
-    op.add_hessian(H, psi)
-    H.assemble()
+    for _ in range(2):
+        H.zeroEntries()
+        op.add_hessian(H, psi)
+        H.assemble()
+    assert op.scatter._mat_order(H).weighted is not None
     n = H.getSize()[0]
     Hg = H.getValues(range(n), range(n))
     l2g = space.lgmap.getIndices()[: space.nlocal_dofs]  # serial, no constraints: all free

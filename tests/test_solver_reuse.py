@@ -166,9 +166,11 @@ def test_element_scatter_adds_blocks_of_cells_like_the_whole_array(symmetric):
 def test_weighted_sum_in_place_equals_per_element_insertion(symmetric):
     """add_weighted (sum_c w_c K_c through a sparse product per block of the matrix) gives
     the matrix of per-element insertion of w_c K_c, constrained dofs dropped; it adds
-    (twice: twice the matrix), follows new weights, and rebuilds for another K. A matrix
-    not written in place takes `add`; a non-symmetric layout with a cell that repeats a
-    dof is refused (one matrix entry could not hold its two entries)."""
+    (twice: twice the matrix), follows new weights, rebuilds for another K, drops the
+    pairs and the order it replaces (and `add` on the same matrix still works), sums two
+    terms (K_t, w_t) and takes them from a callable under a key. A matrix not written in
+    place takes `add`; a non-symmetric layout with a cell that repeats a dof is refused
+    (one matrix entry could not hold its two entries)."""
     rng = np.random.default_rng(11)
     n_cells, n = 13, 9
     dofs = np.array([rng.choice(n, 3, replace=False) for _ in range(n_cells)])
@@ -197,13 +199,44 @@ def test_weighted_sum_in_place_equals_per_element_insertion(symmetric):
     sc.add_weighted(A, K2, w)
     A.assemble()
     assert sc._mat_order(A).weighted[0] is K2
-    assert np.allclose(_dense(A), 3.0 * ref, rtol=0, atol=1e-12)
+    # the product replaced the entries' pairs and the matrix's order (memory); `add`
+    # on the same matrix decides its order again, from rebuilt pairs
+    assert sc.inv is None and sc._mat_order(A).orders is None
+    sc.add(A, Kl)
+    A.assemble()
+    assert sc._mat_order(A).orders is not None and sc.inv is not None
+    assert np.allclose(_dense(A), 3.0 * ref + _reference(dofs, K, n), rtol=0, atol=1e-12)
+    # two terms: sum_t sum_c w_t[c] K_t,c, one product
+    K3 = _sym(rng, n_cells, 3)
+    w3 = rng.uniform(0.1, 2.0, n_cells)
+    ref2 = ref + _reference(dofs, K3 * w3[:, None, None], n)
+    A.zeroEntries()
+    sc.add_weighted(A, (Kl, _upper(K3) if symmetric else K3), (w, w3))
+    A.assemble()
+    assert len(sc._mat_order(A).weighted[0]) == 2
+    assert np.allclose(_dense(A), ref2, rtol=0, atol=1e-12)
+    # the terms from a callable under a key: called once, for the product
+    calls = []
+
+    def terms():
+        calls.append(1)
+        return Kl, _upper(K3) if symmetric else K3
+    for _ in range(2):
+        A.zeroEntries()
+        sc.add_weighted(A, terms, (w, w3), key="hessian")
+        A.assemble()
+        assert np.allclose(_dense(A), ref2, rtol=0, atol=1e-12)
+    assert len(calls) == 1
     Z = PETSc.Mat().createAIJ([n, n], nnz=n, comm=PETSc.COMM_SELF)   # not assembled
     ident = PETSc.LGMap().create(np.arange(n, dtype=PETSc.IntType), comm=PETSc.COMM_SELF)
     Z.setLGMap(ident, ident)
     sc.add_weighted(Z, Kl, w)
     Z.assemble()
     assert np.allclose(_dense(Z), ref, rtol=0, atol=1e-13)
+    Z.zeroEntries()
+    sc.add_weighted(Z, (Kl, _upper(K3) if symmetric else K3), (w, w3))
+    Z.assemble()
+    assert np.allclose(_dense(Z), ref2, rtol=0, atol=1e-12)
     if not symmetric:
         rep = np.array([[0, 1, 0], [1, 2, 3]], dtype=PETSc.IntType)
         sr = ElementScatter(rep, 4)
@@ -804,7 +837,7 @@ def test_jacobians_in_place_on_every_rank_equal_the_general_path(split):
     # the g K0 split through the sparse product per block (add_weighted)
     assert (plan.weighted is not None) == (split == "hybrid")
     nranks = PETSc.COMM_WORLD.getSize()
-    assert len(plan.orders) == (1 if nranks == 1 else 2)
+    assert plan.nblocks == (1 if nranks == 1 else 2)
     if nranks > 1:                       # rows owned elsewhere exist and are sent
         assert _mpi_sum(plan.ghost is not None) > 0
     general = P.A.duplicate()
@@ -824,7 +857,7 @@ def test_jacobians_in_place_on_every_rank_equal_the_general_path(split):
     assert twice.norm() <= 1e-13 * ref
     D = sim.dmg
     _, general = damage_hessian_paths(D, rng)
-    assert D.op.scatter._mat_order(D.A) is not None
+    assert D.op.scatter._mat_order(D.A).weighted is not None   # its two fixed terms
     ref = general.norm()
     assert ref > 0
     general.axpy(-1.0, D.A)

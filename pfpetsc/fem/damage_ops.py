@@ -12,6 +12,7 @@ import numpy as np
 from petsc4py import PETSc
 
 from .assembly import p1_gradients, scatter_add
+from . import scatter as scatter_mod
 from .scatter import INT, ElementScatter
 
 _MASS = (np.ones((3, 3)) + np.eye(3)) / 12.0  # int N_i N_j / area
@@ -89,13 +90,19 @@ class DamageOperator:
 
     def add_hessian(self, A: PETSc.Mat, psi: np.ndarray) -> None:
         cm, cg, _ = self._coef()
+        if self.scatter.ncells <= scatter_mod.WEIGHTED_CELLS:
+            # two fixed terms, int grad N_i . grad N_j and int N_i N_j, weighted by cg
+            # and 2 psi + cm: their values live in the product, built once
+            self.scatter.add_weighted(A, lambda: (self.Kg, self.M), (cg, 2.0 * psi + cm),
+                                      key=self)
+            return
         hess = self.Kg * cg[:, None, None]
         hess += ((2.0 * psi + cm) * self.area)[:, None, None] * _MASS
         self.scatter.add(A, hess)
 
     def rhs_history(self, psi: np.ndarray) -> np.ndarray:
-        """Right-hand side of the linear AT2 equation: the gradient at d = 0, negated."""
-        cm, cg, c0 = self._coef()
-        b = 2.0 * psi[:, None] * self._mass(np.ones((len(psi), 3))) \
-            - c0[:, None] * self.Mrow[:, None]
-        return scatter_add(self.nloc, self.dofs, b)
+        """Right-hand side of the linear AT2 equation: the gradient at d = 0, negated:
+        per cell (2 psi - c0) int N_i, with int N_i = area / 3 (the mass's row sums)."""
+        _, _, c0 = self._coef()
+        return scatter_add(self.nloc, self.dofs,
+                           np.repeat((2.0 * psi - c0) * self.Mrow, 3))

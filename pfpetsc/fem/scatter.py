@@ -7,7 +7,8 @@ from __future__ import annotations
 import numpy as np
 from petsc4py import PETSc
 
-from ..capi import mpiaij_blocks, nonzero_state, seqaij_row_ij, seqaij_values
+from ..capi import (mpiaij_blocks, nonzero_state, release_free_memory, seqaij_row_ij,
+                    seqaij_values)
 
 ADD = PETSc.InsertMode.ADD_VALUES
 INT = PETSc.IntType
@@ -18,9 +19,11 @@ _CHUNK = 1 << 19      # entries per block of the in-place paths
 # int32 (4 bytes per matrix entry less, 0.12 KiB per cell for the bulk; its gathers take
 # about 45 % longer). Measured on rve-tension, docs/rve.md ("The first step's peak").
 LARGE_CELLS = 500_000
-# Up to this many cells per rank a `g K0` bulk is summed by add_weighted's sparse product,
-# which holds 432 bytes per cell more than the element matrices summed by blocks (0.4 GiB
-# at the limit) for 1.7-2.7x less time per Jacobian (docs/bench/scaling_status.md).
+# Up to this many cells per rank the `g K0` bulk and the damage Hessian are summed by
+# add_weighted's sparse products: 0.35 KiB per cell more held than the blocked sum (the
+# products replace the entries' pairs and the matrices' orders), about 1 KiB per cell
+# more while the first is built, for 2.4-3.8x less time per Jacobian (docs/solvers.md,
+# "the g K0 Jacobian as one sparse product per block").
 WEIGHTED_CELLS = 1_000_000
 
 
@@ -139,28 +142,47 @@ class ElementScatter:
         """Add the element matrices K (the layout of the class docstring) into A."""
         self._add_summed(A, lambda nbins: self._summed_whole(K, nbins))
 
-    def add_weighted(self, A: PETSc.Mat, K: np.ndarray, w: np.ndarray) -> None:
-        """Add sum_c w[c] K_c into A, for element matrices K (this layout) that stay the
-        same array from call to call (the undegraded stiffness of `g K0` splits) and cell
-        weights w. On a matrix written in place, one sparse product per block of A: a
-        matrix of A's stored entries by cells whose entries are K's (built once per A and
-        K, 432 bytes per cell), applied to w and added into the value array. That is one
-        pass over K's values in A's order, where `add` writes K * w, sums it per pair with a
-        bincount into random bins and gathers the sums in A's order: 2.7x less time at
-        437k cells per rank (docs/bench/scaling_status.md). Any other matrix: `add`."""
+    def add_weighted(self, A: PETSc.Mat, K, w, key=None) -> None:
+        """Add sum_c w[c] K_c into A, for fixed element matrices K (this layout) and cell
+        weights w; K and w may also be tuples of such terms (sum_t sum_c w_t[c] K_t,c),
+        and K a callable that returns them, called only when they are needed. `key`: what
+        says the K's are the same as at the last call (default: the K objects themselves).
+        On a matrix written in place, one sparse product per block of A: a matrix of A's
+        stored entries by (term, cell) whose entries are the K's (built once per A and
+        key: m*m entries of 12 bytes per cell and term, 432 bytes for a triangle's 6
+        u-dofs), applied to the weights and added into the value array. That is one pass
+        over the K's values in A's order, where `add` writes K * w, sums it per pair with
+        a bincount into random bins and gathers the sums in A's order: 2.7x less time at
+        437k cells per rank (docs/solvers.md). Once every matrix in use has its product,
+        the entries' pairs and the matrices' orders are dropped (about what the products
+        hold; rebuilt if another path needs them). Any other matrix: `add`."""
+        ws = tuple(w) if isinstance(w, (tuple, list)) else (w,)
         plan = self._mat_order(A)
         if plan is None:
-            self.add(A, K * w if self.symmetric else K * w[:, None, None])
+            Ks = self._terms(K)
+            self.add(A, sum(Kt * (wt if self.symmetric else wt[:, None, None])
+                            for Kt, wt in zip(Ks, ws)))
             return
-        if plan.weighted is None or plan.weighted[0] is not K:
-            plan.weighted = (K, *self._weighted_sum(plan, K))
+        if plan.weighted is None or plan.weighted[0] is not (K if key is None else key):
+            if plan.orders is None:      # dropped for an earlier product: decided again
+                del self._mat_orders[A.handle]
+                plan = self._mat_order(A)
+            Ks = self._terms(K)
+            plan.weighted = (K if key is None else key, *self._weighted_sum(plan, Ks))
+            plan.orders = None          # the product replaces them (add re-plans)
+            if all(o is not None and o.weighted is not None and m.handle == h
+                   for h, (m, o) in self._mat_orders.items()):
+                self.inv = None
+            del Ks
+            release_free_memory()       # the build's temporaries (capi)
         _, blocks, ghost = plan.weighted
-        wv = PETSc.Vec().createWithArray(np.ascontiguousarray(w, dtype=float),
-                                         comm=PETSc.COMM_SELF)
-        for handle, order, M in zip(plan.handles(A), plan.orders, blocks):
+        wv = PETSc.Vec().createWithArray(
+            np.concatenate(ws).astype(float) if len(ws) > 1 else
+            np.ascontiguousarray(ws[0], dtype=float), comm=PETSc.COMM_SELF)
+        for handle, M in zip(plan.handles(A), blocks):
             if M is None:
                 continue
-            with seqaij_values(handle, len(order)) as a:
+            with seqaij_values(handle, M.getSize()[0]) as a:
                 av = PETSc.Vec().createWithArray(a, comm=PETSc.COMM_SELF)
                 M.multAdd(wv, av, av)
                 av.destroy()
@@ -169,34 +191,65 @@ class ElementScatter:
             A.setValuesLocalCSR(indptr, cols, _mult(M, wv), addv=ADD)
         wv.destroy()
 
-    def _weighted_sum(self, plan: "InPlace", K: np.ndarray):
+    @staticmethod
+    def _terms(K) -> tuple:
+        K = K() if callable(K) else K
+        return tuple(K) if isinstance(K, (tuple, list)) else (K,)
+
+    def _weighted_sum(self, plan: "InPlace", Ks: tuple):
         """The per-block matrices of add_weighted: row j of a block's holds the element
-        entries that sum into its stored entry j (A's order), their cells as columns."""
-        n = self.ncells
-        K = np.ascontiguousarray(K).reshape(self.shape)
-        perm = np.argsort(self.inv, kind="stable")     # the element entries by pair
-        count = np.bincount(self.inv, minlength=self.bins + 1)
-        first = np.concatenate([[0], np.cumsum(count)[:-1]])
-        # entry e of the (m, n) upper layout is cell e % n; of the (n, m*m) one, e // m*m
-        cell = (perm % n if self.symmetric else perm // self.entries_per_cell).astype(INT)
-        value = K[perm]
-        del perm
+        entries that sum into its stored entry j (A's order), their columns (term t,
+        cell c) -> t * ncells + c in ascending order. Everything per entry is made a
+        chunk at a time from one sort of the entries by (pair, column), into arrays the
+        matrices keep (createAIJWithArrays, no copy): besides the products, the sort's
+        key and permutation are the only whole-size arrays (8 bytes per entry each)."""
         if not self.symmetric:
-            # a cell that repeats a dof puts two entries in one pair: one matrix entry
-            # would keep only one of them
-            pair = np.repeat(np.arange(len(count)), count)
-            same = (cell[1:] == cell[:-1]) & (pair[1:] == pair[:-1])
-            if np.any(same & (pair[1:] < self.npairs)):    # not the dropped entries' bin
+            # a cell that repeats a kept dof puts two entries in one pair: one matrix entry
+            # would keep only one of them (the upper layout refuses such cells already)
+            d = np.sort(self._args[0], axis=1)
+            if np.any((d[:, 1:] == d[:, :-1]) & (d[:, 1:] >= 0)):
                 raise ValueError("ElementScatter.add_weighted: a cell repeats a dof")
-            del pair, same
+            del d
+        self._ensure_inv()
+        n, T, L = self.ncells, len(Ks), len(self.inv)
+        flat = (np.ascontiguousarray(Ks[0]).reshape(-1) if T == 1 else
+                np.concatenate([np.ascontiguousarray(K).reshape(-1) for K in Ks]))
+        step = _CHUNK
+
+        def column(e):
+            """The column (term, cell) of entries e of the terms' concatenation: entry e
+            of the (m, n) upper layout is cell e % n; of the (n, m*m) one, e // m*m."""
+            t, e = np.divmod(e, L)
+            c = e % n if self.symmetric else e // self.entries_per_cell
+            c += t * n
+            return c
+
+        key = np.tile(self.inv, T).astype(np.int64, copy=False)
+        key *= T * n
+        for a in range(0, T * L, step):
+            key[a:a + step] += column(np.arange(a, min(T * L, a + step), dtype=np.int64))
+        perm = np.argsort(key, kind="stable")
+        del key
+        count = np.bincount(self.inv, minlength=self.bins + 1) * T
+        first = np.concatenate([[0], np.cumsum(count)[:-1]])
 
         def rows_of(pairs):
             c = count[pairs]
             indptr = np.concatenate([[0], np.cumsum(c)]).astype(INT)
-            ent = np.arange(int(indptr[-1]), dtype=np.int64)
-            ent += np.repeat(first[pairs] - indptr[:-1], c)
-            return PETSc.Mat().createAIJ((len(pairs), n), comm=PETSc.COMM_SELF,
-                                         csr=(indptr, cell[ent], value[ent]))
+            cols = np.empty(int(indptr[-1]), dtype=INT)
+            vals = np.empty(int(indptr[-1]))
+            rows = max(1, step // 8)
+            for r0 in range(0, len(pairs), rows):
+                r1 = min(len(pairs), r0 + rows)
+                a0, a1 = int(indptr[r0]), int(indptr[r1])
+                ent = np.arange(a0, a1, dtype=np.int64)
+                ent += np.repeat(first[pairs[r0:r1]] - indptr[r0:r1], c[r0:r1])
+                e = perm[ent]
+                vals[a0:a1] = flat[e]
+                cols[a0:a1] = column(e)
+            return PETSc.Mat().createAIJWithArrays((len(pairs), T * n),
+                                                   (indptr, cols, vals),
+                                                   comm=PETSc.COMM_SELF)
 
         blocks = [rows_of(np.asarray(o, dtype=np.int64)) if len(o) else None
                   for o in plan.orders]
@@ -226,12 +279,14 @@ class ElementScatter:
 
     def _inv_of(self, cells: slice) -> np.ndarray:
         """The summed pair of each element entry of `cells`, in the layout's order."""
+        self._ensure_inv()
         m = self.entries_per_cell
         if self.symmetric:
             return self.inv.reshape(m, -1)[:, cells].ravel()
         return self.inv.reshape(-1, m)[cells].ravel()
 
     def _summed_whole(self, K: np.ndarray, nbins: int) -> np.ndarray:
+        self._ensure_inv()
         w = np.ascontiguousarray(K).reshape(self.shape)
         return np.bincount(self.inv, weights=w, minlength=nbins)
 
@@ -243,6 +298,9 @@ class ElementScatter:
         if self.nnz == 0:
             return
         plan = self._mat_order(A)
+        if plan is not None and plan.orders is None:    # dropped for a weighted product
+            del self._mat_orders[A.handle]
+            plan = self._mat_order(A)
         if plan is not None:
             # add straight into the matrix's value arrays, in their CSR order, instead of
             # setValuesLocalCSR (docs/bench/same_problem.md); the rows other ranks own go
@@ -262,10 +320,17 @@ class ElementScatter:
         A.setValuesLocalCSR(self.indptr, self.cols, self._csr_values(summed_of(self.bins)),
                             addv=ADD)
 
+    def _ensure_inv(self) -> None:
+        """The entries' pairs, dropped while every matrix in use has its weighted
+        product (add_weighted): rebuilt, with the local CSR, when another path needs them."""
+        if self.inv is None:
+            self._build(*self._args)
+
     def _ensure_pattern(self) -> None:
         """The local CSR pattern (indptr, cols, src), dropped while every matrix in use
-        is written in place: rebuilt when another one needs it."""
-        if self.cols is None:
+        is written in place, and the entries' pairs (inv), dropped while every one has its
+        weighted product: rebuilt when another path needs them."""
+        if self.cols is None or self.inv is None:
             self._build(*self._args)
 
     def _mat_order(self, A: PETSc.Mat) -> "InPlace | None":
@@ -402,13 +467,14 @@ class InPlace:
 
     def __init__(self, orders: list, ghost, state: int):
         self.orders = orders
+        self.nblocks = len(orders)
         self.ghost = ghost
         self.state = state
-        self.weighted = None    # (K, block matrices, ghost rows') of add_weighted
+        self.weighted = None    # (the K's, block matrices, ghost rows') of add_weighted
 
     def handles(self, A: PETSc.Mat) -> list:
         """The blocks' handles, looked up at every use (the MPIAIJ's own)."""
-        return [A.handle] if len(self.orders) == 1 else list(mpiaij_blocks(A)[:2])
+        return [A.handle] if self.nblocks == 1 else list(mpiaij_blocks(A)[:2])
 
 
 def _mult(M: PETSc.Mat, x: PETSc.Vec) -> np.ndarray:
