@@ -7,6 +7,7 @@ from __future__ import annotations
 import numpy as np
 from petsc4py import PETSc
 
+from .weighted_sum import products
 from ..capi import (mpiaij_blocks, nonzero_state, release_free_memory, seqaij_row_ij,
                     seqaij_values)
 
@@ -163,12 +164,13 @@ class ElementScatter:
             self.add(A, sum(Kt * (wt if self.symmetric else wt[:, None, None])
                             for Kt, wt in zip(Ks, ws)))
             return
-        if plan.weighted is None or plan.weighted[0] is not (K if key is None else key):
+        key = K if key is None else key
+        if plan.weighted is None or plan.weighted[0] is not key:
             if plan.orders is None:      # dropped for an earlier product: decided again
                 del self._mat_orders[A.handle]
                 plan = self._mat_order(A)
             Ks = self._terms(K)
-            plan.weighted = (K if key is None else key, *self._weighted_sum(plan, Ks))
+            plan.weighted = (key, *self._weighted_sum(plan, Ks))
             plan.orders = None          # the product replaces them (add re-plans)
             if all(o is not None and o.weighted is not None and m.handle == h
                    for h, (m, o) in self._mat_orders.items()):
@@ -197,12 +199,7 @@ class ElementScatter:
         return tuple(K) if isinstance(K, (tuple, list)) else (K,)
 
     def _weighted_sum(self, plan: "InPlace", Ks: tuple):
-        """The per-block matrices of add_weighted: row j of a block's holds the element
-        entries that sum into its stored entry j (A's order), their columns (term t,
-        cell c) -> t * ncells + c in ascending order. Everything per entry is made a
-        chunk at a time from one sort of the entries by (pair, column), into arrays the
-        matrices keep (createAIJWithArrays, no copy): besides the products, the sort's
-        key and permutation are the only whole-size arrays (8 bytes per entry each)."""
+        """The per-block matrices of add_weighted (weighted_sum.products)."""
         if not self.symmetric:
             # a cell that repeats a kept dof puts two entries in one pair: one matrix entry
             # would keep only one of them (the upper layout refuses such cells already)
@@ -211,53 +208,9 @@ class ElementScatter:
                 raise ValueError("ElementScatter.add_weighted: a cell repeats a dof")
             del d
         self._ensure_inv()
-        n, T, L = self.ncells, len(Ks), len(self.inv)
-        flat = (np.ascontiguousarray(Ks[0]).reshape(-1) if T == 1 else
-                np.concatenate([np.ascontiguousarray(K).reshape(-1) for K in Ks]))
-        step = _CHUNK
-
-        def column(e):
-            """The column (term, cell) of entries e of the terms' concatenation: entry e
-            of the (m, n) upper layout is cell e % n; of the (n, m*m) one, e // m*m."""
-            t, e = np.divmod(e, L)
-            c = e % n if self.symmetric else e // self.entries_per_cell
-            c += t * n
-            return c
-
-        key = np.tile(self.inv, T).astype(np.int64, copy=False)
-        key *= T * n
-        for a in range(0, T * L, step):
-            key[a:a + step] += column(np.arange(a, min(T * L, a + step), dtype=np.int64))
-        perm = np.argsort(key, kind="stable")
-        del key
-        count = np.bincount(self.inv, minlength=self.bins + 1) * T
-        first = np.concatenate([[0], np.cumsum(count)[:-1]])
-
-        def rows_of(pairs):
-            c = count[pairs]
-            indptr = np.concatenate([[0], np.cumsum(c)]).astype(INT)
-            cols = np.empty(int(indptr[-1]), dtype=INT)
-            vals = np.empty(int(indptr[-1]))
-            rows = max(1, step // 8)
-            for r0 in range(0, len(pairs), rows):
-                r1 = min(len(pairs), r0 + rows)
-                a0, a1 = int(indptr[r0]), int(indptr[r1])
-                ent = np.arange(a0, a1, dtype=np.int64)
-                ent += np.repeat(first[pairs[r0:r1]] - indptr[r0:r1], c[r0:r1])
-                e = perm[ent]
-                vals[a0:a1] = flat[e]
-                cols[a0:a1] = column(e)
-            return PETSc.Mat().createAIJWithArrays((len(pairs), T * n),
-                                                   (indptr, cols, vals),
-                                                   comm=PETSc.COMM_SELF)
-
-        blocks = [rows_of(np.asarray(o, dtype=np.int64)) if len(o) else None
-                  for o in plan.orders]
-        ghost = None
-        if plan.ghost is not None:
-            indptr, cols, src = plan.ghost
-            ghost = (indptr, cols, rows_of(np.asarray(src, dtype=np.int64)))
-        return blocks, ghost
+        per_cell = None if self.symmetric else self.entries_per_cell
+        return products(self.inv, self.bins, self.ncells, per_cell, Ks, plan.orders,
+                        plan.ghost, _CHUNK)
 
     @property
     def large(self) -> bool:
