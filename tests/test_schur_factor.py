@@ -226,3 +226,43 @@ def test_a_schur_pc_that_never_solved_leaves_the_exit_clean():
         return pc.handle
     handle = make()
     assert any(p.handle == handle for p in schur_factor._LIVE)
+
+
+def _grid_laplacian(nx: int, ny: int) -> PETSc.Mat:
+    """The 5-point Laplacian (plus a shift) of an nx x ny grid, on this rank alone."""
+    n = nx * ny
+    A = PETSc.Mat().createAIJ([n, n], nnz=5, comm=PETSc.COMM_SELF)
+    for j in range(ny):
+        for i in range(nx):
+            r = j * nx + i
+            cols, vals = [r], [4.01]
+            for di, dj in ((-1, 0), (1, 0), (0, -1), (0, 1)):
+                if 0 <= i + di < nx and 0 <= j + dj < ny:
+                    cols.append(r + di + dj * nx)
+                    vals.append(-1.0)
+            A.setValues(r, cols, vals)
+    A.assemble()
+    return A
+
+
+@pytest.mark.parametrize("nx, ny, expected", [(120, 120, "metis"), (4000, 1, "amd")])
+def test_the_interior_gets_the_smaller_of_amd_and_metis_factors(nx, ny, expected):
+    """AMD and METIS are both tried and the ordering with fewer factor entries is kept: on
+    a square grid nested dissection fills less than minimum degree (3 % here; 19 % on the
+    same-problem plate's u-operator at 66k rows, where CHOLMOD's own default kept AMD); on a
+    chain neither fills and the first tried, AMD, stays. The solve is exact either way."""
+    A = _grid_laplacian(nx, ny)
+    ksp = _ksp(A, "schur")
+    b = A.createVecLeft()
+    b.setArray(np.random.default_rng(3).normal(size=b.getLocalSize()))
+    x = _solve(ksp, b)
+    r = b.duplicate()
+    A.mult(x, r)
+    r.axpy(-1.0, b)
+    assert r.norm() <= 1e-12 * b.norm()
+    st = ksp.getPC().getPythonContext().stats
+    amd, metis = st["interior_entries"]["amd"], st["interior_entries"]["metis"]
+    assert st["ordering"] == expected
+    assert amd > 0 and metis > 0
+    assert st["factor_entries"] >= min(amd, metis)
+    assert (metis < amd) == (expected == "metis")

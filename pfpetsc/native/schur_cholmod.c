@@ -38,6 +38,8 @@ typedef struct {
     double *t;            /* ng */
     double *y;            /* n: the forward sweep, kept for pfs_expand */
     double *w;            /* the largest supernode's rows */
+    int ordering;         /* the interior's ordering: CHOLMOD_AMD, CHOLMOD_METIS, ... */
+    double lnz_amd, lnz_metis;   /* the interior factor's entries with each (-1: not tried) */
 } pfs;
 
 /* The triangular sweeps L y = c and L^T z = y on the supernodal factor, in place.
@@ -158,8 +160,8 @@ void pfs_free(pfs *s)
 }
 
 /* Symbolic analysis of the n x n pattern (ia, ja: CSR, sorted, structurally symmetric)
- * with the ng interface rows `gamma` ordered last; the interior gets CHOLMOD's default
- * fill-reducing ordering (AMD, or METIS where AMD fills much). The arrays must stay alive
+ * with the ng interface rows `gamma` ordered last; the interior gets the fill-reducing
+ * ordering of the smaller factor, AMD's or METIS's (below). The arrays must stay alive
  * while the handle is used. *info: 0, -1 (CHOLMOD failed), -2 (the interface could not be
  * kept last), -3 (out of memory). */
 pfs *pfs_new(int n, const int *ia, const int *ja, int ng, const int *gamma, int *info)
@@ -214,7 +216,28 @@ pfs *pfs_new(int n, const int *ia, const int *ja, int ng, const int *gamma, int 
     }
     Ap[ni] = (int)q;
     free(newi);
+    /* AMD and METIS both tried, the smaller factor kept. CHOLMOD's default tries METIS only
+     * where AMD fills much, which on a 2D mesh it decides late: on the same-problem plate's
+     * u-operator at 66k rows it kept AMD, 5.34M entries and 1.33 GFlop per factorization,
+     * against METIS's 4.33M and 0.71 GFlop (numeric factorization 0.22-0.24 -> 0.18-0.20 s,
+     * a solve 8.7-9.0 -> 8.0-8.1 ms); at 264k rows it chose METIS itself. Without METIS
+     * in this CHOLMOD, its default. */
+    s->c.nmethods = 2;
+    s->c.method[0].ordering = CHOLMOD_AMD;
+    s->c.method[1].ordering = CHOLMOD_METIS;
     cholmod_factor *Li = cholmod_analyze(Aii, &s->c);
+    if (!Li || s->c.status < 0) {
+        cholmod_free_factor(&Li, &s->c);
+        s->c.status = CHOLMOD_OK;
+        s->c.nmethods = 0;
+        Li = cholmod_analyze(Aii, &s->c);
+    }
+    s->lnz_amd = s->lnz_metis = -1.0;
+    if (Li && s->c.nmethods == 2) {
+        s->lnz_amd = s->c.method[0].lnz;
+        s->lnz_metis = s->c.method[1].lnz;
+    }
+    s->ordering = Li ? (s->c.nmethods ? s->c.method[s->c.selected].ordering : Li->ordering) : -1;
     cholmod_free_sparse(&Aii, &s->c);
     if (!Li || s->c.status < 0) { cholmod_free_factor(&Li, &s->c); *info = -1; goto fail_quiet; }
     const int *Pi = (const int *)Li->Perm;
@@ -335,6 +358,14 @@ int pfs_expand(pfs *s, const double *xg, double *x)
 }
 
 /* entries of the factor (its memory) */
+/* The interior's ordering (CHOLMOD_AMD 2, CHOLMOD_METIS 3, ...) and the interior factor's
+ * entries with AMD and with METIS (-1 where not tried) */
+int pfs_ordering(pfs *s, double *lnz_amd, double *lnz_metis)
+{
+    *lnz_amd = s->lnz_amd;
+    *lnz_metis = s->lnz_metis;
+    return s->ordering;
+}
 double pfs_factor_entries(pfs *s) { return s->L->is_super ? (double)s->L->xsize : (double)s->L->nzmax; }
 
 /* The dense interface Schur complement: Cholesky in place (lower), and solves with it. */

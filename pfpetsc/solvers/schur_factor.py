@@ -41,6 +41,8 @@ from .profiling import phase
 LIBRARY = os.path.join(os.path.dirname(os.path.dirname(__file__)), "native", "libpfschur.so")
 PC_FACTOR_NUMERIC_ZEROPIVOT = 2
 PC_FACTOR_OTHER = 4
+# CHOLMOD's ordering methods (cholmod_core.h) by the numbers pfs_ordering returns
+_ORDERINGS = {0: "natural", 1: "given", 2: "amd", 3: "metis", 4: "nesdis"}
 _ANALYSIS_ERRORS = {1: "CHOLMOD's analysis failed", 2: "the interface could not be ordered last",
                     3: "out of memory"}
 
@@ -61,6 +63,7 @@ def _lib() -> ctypes.CDLL:
            "pfs_factor": (I, [P, P, IP]), "pfs_schur": (I, [P, P]),
            "pfs_condense": (I, [P, P, P]), "pfs_expand": (I, [P, P, P]),
            "pfs_factor_entries": (D, [P]),
+           "pfs_ordering": (I, [P, ctypes.POINTER(D), ctypes.POINTER(D)]),
            "pfs_dense_factor": (I, [I, P]), "pfs_dense_solve": (I, [I, P, P]),
            "pfs_sweeps_baseline": (I, [I])}
     for name, (res, args) in sig.items():
@@ -114,7 +117,8 @@ class SchurFactor:
         self._state = None      # the operator's pattern the analysis was made for
         self._failed = False    # the last set-up failed (the PC's failed reason is set)
         self.stats = {"analyses": 0, "factorizations": 0, "applies": 0,
-                      "interface": 0, "factor_entries": 0.0}
+                      "interface": 0, "factor_entries": 0.0, "ordering": None,
+                      "interior_entries": {}}
 
     def create(self, pc: PETSc.PC) -> None:
         # registered as soon as PETSc makes the PC (from the options too), not at its
@@ -197,6 +201,10 @@ class SchurFactor:
         self.stats["analyses"] += 1
         self.stats["interface"] = self._nG
         self.stats["factor_entries"] = comm.allreduce(lib.pfs_factor_entries(h))
+        amd, metis = ctypes.c_double(), ctypes.c_double()
+        self.stats["ordering"] = _ORDERINGS.get(
+            lib.pfs_ordering(h, ctypes.byref(amd), ctypes.byref(metis)), "other")
+        self.stats["interior_entries"] = {"amd": amd.value, "metis": metis.value}
         return None
 
     def setUp(self, pc: PETSc.PC) -> None:
@@ -296,6 +304,7 @@ class SchurFactor:
     def view(self, pc, viewer=None):
         s = self.stats
         PETSc.Sys.Print(f"  SchurFactor: interface {s['interface']} dofs, factor entries "
-                        f"{s['factor_entries']:.3e} (all ranks), {s['factorizations']} "
+                        f"{s['factor_entries']:.3e} (all ranks; {s['ordering']} ordering on "
+                        f"rank 0), {s['factorizations']} "
                         f"factorizations, {s['applies']} applications",
                         comm=pc.getComm())
