@@ -414,6 +414,31 @@ def test_damage_operator_energy_closed_forms(model):
     assert np.isclose(el, np.sum(area * psi * bulk.degradation(dv)), rtol=1e-12)
 
 
+def test_the_u_problems_degradation_is_the_exact_mean_of_g_over_each_triangle():
+    """g = (1 - d)^2 + k of a random vertex damage, averaged over each triangle by the
+    edge-midpoint rule (exact for quadratics), against BulkOperator.degradation; the cells
+    of a material that cannot crack keep g = 1."""
+    from pfpetsc.fem.assembly import BulkOperator
+    lm, space, op, rng = small_operator("AT2")
+    nt = len(lm.tri)
+    k = 1e-3
+    space.materials = ["matrix"]
+    V = FieldSpace(lm, "displacement", 2)
+    bulk = BulkOperator(lm, V, np.ones(nt), np.ones(nt), "hybrid", k, space)
+    dv = rng.uniform(0.0, 1.0, space.nlocal_dofs)
+    de = dv[space.vdof[lm.tri][:, :, 0]]
+    mid = 0.5 * (de + np.roll(de, -1, axis=1))
+    ref = np.mean((1.0 - mid) ** 2, axis=1) + k
+    g = bulk.degradation(dv)
+    assert bulk.cracking.all()
+    np.testing.assert_allclose(g, ref, rtol=1e-14, atol=0)
+    bulk.cracking[::2] = False
+    bulk._crack_cells = bulk._g = None
+    g = bulk.degradation(dv)
+    assert np.all(g[::2] == 1.0)
+    np.testing.assert_allclose(g[1::2], ref[1::2], rtol=1e-14, atol=0)
+
+
 def test_at1_with_history_is_refused():
     P, _, _ = bar_problem("AT2", "history", comm=PETSc.COMM_SELF)
     with pytest.raises(ValueError, match="bounds"):

@@ -47,7 +47,7 @@ class Chain:
         return np.linalg.solve(self.hess_for(k), rhs)
 
 
-def _solve(chain, prefix, energy_ls, x0=None):
+def _solve(chain, prefix, energy_ls, x0=None, affine=False):
     n = chain.n
     x = PETSc.Vec().createSeq(n)
     f = x.duplicate()
@@ -80,7 +80,7 @@ def _solve(chain, prefix, energy_ls, x0=None):
         opts[k] = v
     ls = None
     if energy_ls:
-        ls = EnergyLineSearch(f, probe)
+        ls = EnergyLineSearch(f, probe, jacobian=A if affine else None)
         snes.setLineSearchPreCheck(ls)
     snes.setFromOptions()
     energies = []
@@ -126,6 +126,19 @@ def test_full_newton_step_on_a_quadratic_costs_no_extra_residual():
     assert en["residuals"] == bt["residuals"]
     assert en["ls"].stats["shortened"] == 0 and en["ls"].stats["extra_residuals"] == 0
     np.testing.assert_allclose(en["x"], bt["x"], rtol=1e-12, atol=1e-12)
+
+
+def test_affine_probe_is_the_residual_update_by_the_jacobian():
+    """On a quadratic (affine residual) the probe at x - y is F(x) - J y: the same step and
+    solution as with the residual evaluated there, one residual fewer per Newton step."""
+    chain = Chain(kt=KC)
+    en = _solve(chain, "lsa0_", energy_ls=True)
+    af = _solve(chain, "lsa1_", energy_ls=True, affine=True)
+    assert af["reason"] > 0 and af["its"] == en["its"] == 1
+    assert af["residuals"] == en["residuals"] - 1
+    np.testing.assert_allclose(af["x"], en["x"], rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(af["x"], chain.minimizer_for_signs(np.full(chain.n + 1, KC)),
+                               rtol=1e-10, atol=1e-10)
 
 
 def test_overshooting_step_is_cut_to_the_minimizer_along_it():

@@ -264,3 +264,54 @@ def _switching_against_plain(tmp_path):
     assert min(float(r["stress_x"]) for r in a) < 0.05 * max(float(r["stress_x"]) for r in a)
     for x, y in zip(a, b):
         assert float(x["stress_x"]) == pytest.approx(float(y["stress_x"]), rel=1e-7, abs=1e-9)
+
+
+def test_the_plate_is_affine_and_its_probes_are_a_matmult(plate_msh, tmp_path, monkeypatch):
+    """The plate with the hybrid split and no cohesive cell: the u-residual is affine at a
+    frozen state, so the line search's probe is F(x) - J y (one MatMult). The run takes
+    the same iterations at every step and gives the same stresses to round-off as with
+    the probe assembled (-u_affine_probe false), with one bulk residual assembly fewer
+    per Newton step."""
+    from petsc4py import PETSc
+    from pfpetsc.fem.assembly import BulkOperator
+    from pfpetsc.problem.run import run_scene
+    calls = {"n": 0}
+    residual = BulkOperator.residual
+
+    def counted(self, u, d):
+        calls["n"] += 1
+        return residual(self, u, d)
+    monkeypatch.setattr(BulkOperator, "residual", counted)
+    rows, assembled = {}, {}
+    opts = PETSc.Options()
+    for mode in ("true", "false"):
+        opts["u_affine_probe"] = mode
+        calls["n"] = 0
+        try:
+            assert run_scene(plate_params(plate_msh), tmp_path / mode, verbosity=0) == 0
+        finally:
+            opts.delValue("u_affine_probe")
+        rows[mode], assembled[mode] = _history(tmp_path / mode), calls["n"]
+    newton = sum(int(r["newton"]) for r in rows["true"])
+    assert newton > 0
+    assert assembled["false"] - assembled["true"] == newton
+    for a, b in zip(rows["true"], rows["false"]):
+        for key in ("staggered", "newton", "linear"):
+            assert a[key] == b[key], (key, a[key], b[key])
+        assert float(a["stress_x"]) == pytest.approx(float(b["stress_x"]), rel=1e-10)
+        assert float(a["max_damage"]) == pytest.approx(float(b["max_damage"]), rel=1e-10)
+
+
+@pytest.mark.parametrize("split, fibers, affine", [("hybrid", False, True),
+                                                   ("none", False, True),
+                                                   ("spectral", False, False),
+                                                   ("hybrid", True, False)])
+def test_affine_only_with_an_isotropic_split_and_no_cohesive_cell(plate_msh, split, fibers,
+                                                                   affine):
+    from pfpetsc.problem.simulation import Simulation
+    from scenes import params
+    p = params(**{"model.split": split, "output.fields": False}) if fibers else \
+        plate_params(plate_msh, split=split)
+    sim = Simulation(p)
+    assert sim.disp.affine is affine
+    assert (sim.disp.solver.linesearch.jacobian is not None) is affine

@@ -121,6 +121,7 @@ class BulkOperator:
         self._last = None  # (u, d, macro, stress, tangent) of the last residual/Jacobian
         self._K0 = None    # undegraded element matrices (isotropic splits), on first use
         self._g = None     # (d, g(d)) of the last degradation
+        self._crack_cells = None   # (cells, (3, n) damage dofs) of the cracking cells
 
     @property
     def dofs(self) -> np.ndarray:
@@ -158,9 +159,17 @@ class BulkOperator:
         if last is not None and _same(last[0], d):
             return last[1]
         g = np.ones(len(self.area))
-        c = self.cracking
-        if np.any(c):
-            g[c] = mean_square_linear(1.0 - self.vertex_damage(d)[c]) + self.k
+        if self._crack_cells is None:
+            c = np.flatnonzero(self.cracking)
+            self._crack_cells = (c, np.ascontiguousarray(self.ddofs[c].T)) if len(c) else ()
+        if self._crack_cells:
+            c, dd = self._crack_cells
+            # the exact mean of a^2 for a = 1 - d linear: (sum a_i^2 + (sum a_i)^2) / 12
+            # (mean_square_linear), on component rows: a quarter of the time at 65k cells
+            a = 1.0 - d[dd]
+            s = a[0] + a[1] + a[2]
+            a *= a
+            g[c] = (a[0] + a[1] + a[2] + s * s) / 12.0 + self.k
         g.setflags(write=False)
         self._g = (None if d is None else d.copy(), g)
         return g

@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 from petsc4py import PETSc
 
-from ..fem.assembly import BulkOperator, CohesiveOperator
+from ..fem.assembly import ISOTROPIC_SPLITS, BulkOperator, CohesiveOperator
 from ..fem.constraints import AffineConstraints, by_component
 from ..fem.fields import make_spaces
 from ..mesh.meshdata import MeshError
@@ -120,6 +120,11 @@ class DisplacementProblem:
         self.macro_passes = 0
         self._tangent_vecs = None
         self._scale = self.V.global_vec()
+        # At a frozen state the residual is affine in u where the bulk tangent is g C0 and
+        # there is no cohesive cell anywhere (their law is piecewise): F(x - y) = F(x) - J y
+        # with J the assembled Jacobian, one MatMult instead of an assembly (newton.py)
+        ncoh = self.comm.tompi4py().allreduce(len(lm.coh))
+        self.affine = model.split in ISOTROPIC_SPLITS and ncoh == 0
         self.solver = NewtonSolver(comm, self, self.A, prefix="u_",
                                    near_null=self._rigid_modes())
         self.passes = []

@@ -68,6 +68,14 @@ class ResidualProbe:
         self.f.copy(f)
         return True
 
+    def store(self, x: PETSc.Vec, f: PETSc.Vec) -> PETSc.Vec:
+        """Remember f as the residual at x, computed by the caller (an affine residual's
+        update); returns the probe's copy."""
+        x.copy(self.x)
+        f.copy(self.f)
+        self._valid = True
+        return self.f
+
     def forget(self) -> None:
         self._valid = False
 
@@ -76,17 +84,23 @@ class EnergyLineSearch:
     """SNES line-search pre-check: scale the Newton step y to the minimizer of E along it.
 
     `f` is the SNES's residual vector (it holds F(x) when the pre-check runs), `probe` a
-    ResidualProbe of the same problem. Counters in `stats`: searches, residuals spent beyond
-    the full step, shortened steps, and searches that ended without meeting the curvature
-    condition (then the last point with φ' < 0 is taken, still a decrease of E).
+    ResidualProbe of the same problem. `jacobian`: for a residual that is affine in x at the
+    frozen state, the matrix J of the Newton step (assembled at x, so the derivative of F
+    everywhere): the residual at x - λy is then F(x) - λ J y, one MatMult instead of an
+    assembly (the SNES takes it from the probe as the next residual). Counters in `stats`:
+    searches, residuals spent beyond the full step, shortened steps, and searches that
+    ended without meeting the curvature condition (then the last point with φ' < 0 is
+    taken, still a decrease of E).
     """
 
     def __init__(self, f: PETSc.Vec, probe: ResidualProbe, curvature: float = CURVATURE,
-                 max_evals: int = MAX_EVALS):
+                 max_evals: int = MAX_EVALS, jacobian: PETSc.Mat | None = None):
         if not 0.0 < curvature < 1.0:
             raise ValueError(f"curvature must lie in (0, 1), got {curvature}")
         self.f = f
         self.probe = probe
+        self.jacobian = jacobian
+        self._jy = f.duplicate() if jacobian is not None else None
         self.c = curvature
         self.max_evals = max_evals
         self._w = f.duplicate()
@@ -101,7 +115,12 @@ class EnergyLineSearch:
         y.copy(self._t)
         self._t.scale(lam)
         self._w.waxpy(-1.0, self._t, x)
-        return -self.probe.probe(self._w).dot(y)
+        if self.jacobian is None:
+            return -self.probe.probe(self._w).dot(y)
+        # F(x - λy) = F(x) - J (λy), with λy as rounded above
+        self.jacobian.mult(self._t, self._jy)
+        self._jy.aypx(-1.0, self.f)
+        return -self.probe.store(self._w, self._jy).dot(y)
 
     def __call__(self, x: PETSc.Vec, y: PETSc.Vec) -> bool:
         self.stats["searches"] += 1

@@ -241,7 +241,13 @@ class NewtonSolver:
         limit = get_int(prefix, "direct_limit", direct_limit(nranks, mem), kind="non-negative int")
         set_defaults(prefix, default_options(A.getSize()[0], atol, nranks, energy, limit))
         self.probe = ResidualProbe(problem.residual, self.f)
-        self.linesearch = EnergyLineSearch(self.f, self.probe) if energy else None
+        # an affine residual (problem.affine): the probes are F(x) - lam J y, one MatMult
+        # each instead of an assembly (-<prefix>affine_probe false: assembled)
+        self.affine = bool(getattr(problem, "affine", False)) and \
+            get_bool(prefix, "affine_probe", True)
+        self.linesearch = EnergyLineSearch(self.f, self.probe,
+                                           jacobian=A if self.affine else None) \
+            if energy else None
         self.pc = PreconditionerReuse(A, prefix, near_null)
         snes = PETSc.SNES().create(comm=comm)
         snes.setOptionsPrefix(prefix)

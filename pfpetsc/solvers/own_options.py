@@ -17,7 +17,8 @@ OWN = {"energy_linesearch": "bool", "pc_rebuild_its": "int", "atol_rel": "positi
        "pc_switch": "bool", "forcing": "non-negative real"}
 PREFIXES = ("u_", "d_")
 # options of one solver only (an option of the other prefix is reported as unused)
-OWN_U = {"direct_limit": "non-negative int", "tangent_rtol": "non-negative real"}
+OWN_U = {"direct_limit": "non-negative int", "tangent_rtol": "non-negative real",
+         "affine_probe": "bool"}
 
 
 def own_names() -> dict:
