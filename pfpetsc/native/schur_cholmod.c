@@ -38,73 +38,115 @@ typedef struct {
     double *t;            /* ng */
     double *y;            /* n: the forward sweep, kept for pfs_expand */
     double *w;            /* the largest supernode's rows */
+    size_t *pp;           /* nsuper + 1: each supernode's start in the packed L->x */
+    int packed;           /* L->x holds the packed columns (after a factorization) */
     int ordering;         /* the interior's ordering: CHOLMOD_AMD, CHOLMOD_METIS, ... */
     double lnz_amd, lnz_metis;   /* the interior factor's entries with each (-1: not tried) */
 } pfs;
 
 /* The triangular sweeps L y = c and L^T z = y on the supernodal factor, in place.
  * cholmod_solve calls BLAS (dtrsv, dgemv) on every supernode, and a 2D mesh's supernodes
- * are small (11 columns on average at 66k dofs): its solve streamed the factor at 6-7 GB/s
- * on this machine's AMD EPYC, against 18 GB/s of read bandwidth. These loops run each
- * supernode's columns straight through, the reductions vectorized (omp simd: another
- * summation order, the same result to round-off): a solve on the same-problem plate's
- * u-operator took 8.8-9.8 ms against 11.5-13.1 ms at 66k rows, 36.6-38.7 against
- * 47.7-48.1 ms at 264k (scripts/bench/factor_choice.py, `schur-factor` against `cholmod`).
+ * are small (9-11 columns on average at 66k dofs): its solve streamed the factor at 6-7 GB/s
+ * on this machine's AMD EPYC, against 16-25 GB/s of read bandwidth. These loops run each
+ * supernode's columns straight through on a packed copy of the factor:
+ * - packed: CHOLMOD stores a supernode as a dense nr x nc block, the zeros above the
+ *   diagonal included; after each factorization `pack` moves every column's entries from
+ *   its diagonal down to the front, in place (column j of a supernode: its rows j..nr-1),
+ *   13 % less to stream at 66k rows (38.6 against 44.5 MB). CHOLMOD's next numeric
+ *   factorization clears each supernode before assembling it, so the packed values it
+ *   finds there do not matter (t_cholmod_super_numeric.c);
+ * - the backward sweep's dot products run on 4 AVX2 accumulators: with one, each column
+ *   waited for the latency of its last FMA (this sweep took 4.3-4.4 ms against the forward
+ *   one's 2.7-2.8 at 66k rows; 3.6-3.7 with four);
+ * - the forward sweep's updates are vectorized (omp simd).
+ * Measured on the same-problem plate's u-operator (66k rows, METIS; scripts/bench/
+ * factor_choice.py and a C harness): one solve 5.8-6.0 ms against 7.0-7.2 ms with the
+ * unpacked factor and one accumulator, and 8.7-9.0 ms with cholmod_solve; 30.0 against
+ * 33.8 ms at 264k rows. Another summation order, the same result to round-off.
  * w: the supernode's rows. Compiled twice, for AVX2 + FMA and for the baseline, and chosen
  * at run time. */
-#define PFS_SWEEPS(SUFFIX, ATTR)                                                         \
-ATTR static void lsolve_##SUFFIX(const cholmod_factor *L, double *x, double *w)          \
+#define PFS_SWEEPS(SUFFIX, ATTR, DOT)                                                    \
+ATTR static void lsolve_##SUFFIX(const pfs *f, double *x, double *w)                     \
 {                                                                                        \
-    const int *Super = L->super, *Lpi = L->pi, *Lpx = L->px, *Ls = L->s;                 \
+    const cholmod_factor *L = f->L;                                                      \
+    const int *Super = L->super, *Lpi = L->pi, *Ls = L->s;                               \
     const double *Lx = L->x;                                                             \
     for (size_t s = 0; s < L->nsuper; s++) {                                             \
         const int k1 = Super[s], nc = Super[s + 1] - k1, psi = Lpi[s];                   \
         const int nr = Lpi[s + 1] - psi;                                                 \
         const int *rows = Ls + psi;                                                      \
-        const double *B = Lx + Lpx[s];                                                   \
+        const double *c = Lx + f->pp[s];  /* column j's diagonal; c[i - j]: row i */     \
         for (int i = 0; i < nc; i++) w[i] = x[k1 + i];                                   \
         for (int i = nc; i < nr; i++) w[i] = 0.0;                                        \
         for (int j = 0; j < nc; j++) {                                                   \
-            const double *c = B + (size_t)j * nr;                                        \
-            const double wj = w[j] / c[j];                                               \
+            const double wj = w[j] / c[0];                                               \
+            const double *cj = c - j;                                                    \
             w[j] = wj;                                                                   \
             _Pragma("omp simd")                                                          \
-            for (int i = j + 1; i < nr; i++) w[i] -= c[i] * wj;                          \
+            for (int i = j + 1; i < nr; i++) w[i] -= cj[i] * wj;                         \
+            c += nr - j;                                                                 \
         }                                                                                \
         for (int i = 0; i < nc; i++) x[k1 + i] = w[i];                                   \
         for (int i = nc; i < nr; i++) x[rows[i]] += w[i];                                \
     }                                                                                    \
 }                                                                                        \
-ATTR static void ltsolve_##SUFFIX(const cholmod_factor *L, double *x, double *w)         \
+ATTR static void ltsolve_##SUFFIX(const pfs *f, double *x, double *w)                    \
 {                                                                                        \
-    const int *Super = L->super, *Lpi = L->pi, *Lpx = L->px, *Ls = L->s;                 \
+    const cholmod_factor *L = f->L;                                                      \
+    const int *Super = L->super, *Lpi = L->pi, *Ls = L->s;                               \
     const double *Lx = L->x;                                                             \
     for (size_t s = L->nsuper; s-- > 0;) {                                               \
         const int k1 = Super[s], nc = Super[s + 1] - k1, psi = Lpi[s];                   \
         const int nr = Lpi[s + 1] - psi;                                                 \
         const int *rows = Ls + psi;                                                      \
-        const double *B = Lx + Lpx[s];                                                   \
+        const double *c = Lx + f->pp[s + 1];                                             \
         for (int i = 0; i < nc; i++) w[i] = x[k1 + i];                                   \
         for (int i = nc; i < nr; i++) w[i] = x[rows[i]];                                 \
         for (int j = nc - 1; j >= 0; j--) {                                              \
-            const double *c = B + (size_t)j * nr;                                        \
-            double a = 0.0;                                                              \
-            _Pragma("omp simd reduction(+:a)")                                           \
-            for (int i = j + 1; i < nr; i++) a += c[i] * w[i];                           \
-            w[j] = (w[j] - a) / c[j];                                                    \
+            c -= nr - j;                                                                 \
+            w[j] = (w[j] - DOT(c - j, w, j + 1, nr)) / c[0];                             \
         }                                                                                \
         for (int i = 0; i < nc; i++) x[k1 + i] = w[i];                                   \
     }                                                                                    \
 }
 
-PFS_SWEEPS(base, )
+/* sum_{lo <= i < hi} c[i] w[i] */
+static inline double dot_base(const double *c, const double *w, int lo, int hi)
+{
+    double a = 0.0;
+    for (int i = lo; i < hi; i++) a += c[i] * w[i];
+    return a;
+}
+
+PFS_SWEEPS(base, , dot_base)
 static int baseline_only = 0;
 
 /* 1: the baseline sweeps even where AVX2 is there (tests compare both); returns whether
  * the AVX2 ones exist here */
 int pfs_sweeps_baseline(int on);
 #if defined(__x86_64__) && defined(__GNUC__)
-PFS_SWEEPS(avx2, __attribute__((target("avx2,fma"))))
+#include <immintrin.h>
+/* the same sum on four independent AVX2 accumulators */
+__attribute__((target("avx2,fma")))
+static inline double dot_avx2(const double *c, const double *w, int lo, int hi)
+{
+    __m256d s0 = _mm256_setzero_pd(), s1 = s0, s2 = s0, s3 = s0;
+    int i = lo;
+    for (; i + 16 <= hi; i += 16) {
+        s0 = _mm256_fmadd_pd(_mm256_loadu_pd(c + i), _mm256_loadu_pd(w + i), s0);
+        s1 = _mm256_fmadd_pd(_mm256_loadu_pd(c + i + 4), _mm256_loadu_pd(w + i + 4), s1);
+        s2 = _mm256_fmadd_pd(_mm256_loadu_pd(c + i + 8), _mm256_loadu_pd(w + i + 8), s2);
+        s3 = _mm256_fmadd_pd(_mm256_loadu_pd(c + i + 12), _mm256_loadu_pd(w + i + 12), s3);
+    }
+    for (; i + 4 <= hi; i += 4)
+        s0 = _mm256_fmadd_pd(_mm256_loadu_pd(c + i), _mm256_loadu_pd(w + i), s0);
+    s0 = _mm256_add_pd(_mm256_add_pd(s0, s1), _mm256_add_pd(s2, s3));
+    __m128d h = _mm_add_pd(_mm256_castpd256_pd128(s0), _mm256_extractf128_pd(s0, 1));
+    double a = _mm_cvtsd_f64(_mm_add_sd(h, _mm_unpackhi_pd(h, h)));
+    for (; i < hi; i++) a += c[i] * w[i];
+    return a;
+}
+PFS_SWEEPS(avx2, __attribute__((target("avx2,fma"))), dot_avx2)
 static int has_avx2(void)
 {
     static int known = -1;
@@ -116,12 +158,12 @@ static int has_avx2(void)
 }
 static int use_avx2(void) { return !baseline_only && has_avx2(); }
 int pfs_sweeps_baseline(int on) { baseline_only = on; return has_avx2(); }
-#define LSOLVE(L, x, w) (use_avx2() ? lsolve_avx2(L, x, w) : lsolve_base(L, x, w))
-#define LTSOLVE(L, x, w) (use_avx2() ? ltsolve_avx2(L, x, w) : ltsolve_base(L, x, w))
+#define LSOLVE(f, x, w) (use_avx2() ? lsolve_avx2(f, x, w) : lsolve_base(f, x, w))
+#define LTSOLVE(f, x, w) (use_avx2() ? ltsolve_avx2(f, x, w) : ltsolve_base(f, x, w))
 #else
 int pfs_sweeps_baseline(int on) { baseline_only = on; return 0; }
-#define LSOLVE(L, x, w) lsolve_base(L, x, w)
-#define LTSOLVE(L, x, w) ltsolve_base(L, x, w)
+#define LSOLVE(f, x, w) lsolve_base(f, x, w)
+#define LTSOLVE(f, x, w) ltsolve_base(f, x, w)
 #endif
 
 static int analyze(pfs *s, const int *perm, int postorder)
@@ -156,6 +198,7 @@ void pfs_free(pfs *s)
     free(s->t);
     free(s->y);
     free(s->w);
+    free(s->pp);
     free(s);
 }
 
@@ -256,9 +299,14 @@ pfs *pfs_new(int n, const int *ia, const int *ja, int ng, const int *gamma, int 
     }
     if (!s->L->is_super) goto fail_quiet;   /* the sweeps below need supernodes */
     size_t maxrows = 1;
+    s->pp = malloc(sizeof(size_t) * (s->L->nsuper + 1));
+    if (!s->pp) { *info = -3; goto fail_quiet; }
+    s->pp[0] = 0;
     for (size_t k = 0; k < s->L->nsuper; k++) {
-        size_t nr = (size_t)(((int *)s->L->pi)[k + 1] - ((int *)s->L->pi)[k]);
+        const int *Super = s->L->super, *Lpi = s->L->pi;
+        size_t nr = (size_t)(Lpi[k + 1] - Lpi[k]), nc = (size_t)(Super[k + 1] - Super[k]);
         if (nr > maxrows) maxrows = nr;
+        s->pp[k + 1] = s->pp[k] + nc * nr - nc * (nc - 1) / 2;
     }
     s->y = malloc(sizeof(double) * (size_t)(n > 0 ? n : 1));
     s->w = malloc(sizeof(double) * maxrows);
@@ -276,8 +324,29 @@ fail_quiet:
 
 /* Numeric factorization with the values `a` (in the pattern's CSR order) and the interface
  * block of the factor. 0, 1 (not positive definite: *minor is the failing column), -1. */
+/* Each supernode's columns from their diagonal down, moved to the front in place: column
+ * j of supernode k (rows j..nr-1) to pp[k] + sum_{q<j} (nr - q). Every entry moves to a
+ * lower or equal position and the moves run in increasing order, so no entry is
+ * overwritten before it has moved (memmove for the overlaps). */
+static void pack(pfs *s)
+{
+    const cholmod_factor *L = s->L;
+    const int *Super = L->super, *Lpi = L->pi, *Lpx = L->px;
+    double *Lx = L->x;
+    for (size_t k = 0; k < L->nsuper; k++) {
+        const int nc = Super[k + 1] - Super[k], nr = Lpi[k + 1] - Lpi[k];
+        double *dst = Lx + s->pp[k];
+        for (int j = 0; j < nc; j++) {
+            memmove(dst, Lx + Lpx[k] + (size_t)j * nr + j, sizeof(double) * (size_t)(nr - j));
+            dst += nr - j;
+        }
+    }
+    s->packed = 1;
+}
+
 int pfs_factor(pfs *s, const double *a, int *minor)
 {
+    s->packed = 0;      /* CHOLMOD writes its own layout (and a failure leaves it so) */
     s->A.x = (void *)a;
     s->A.xtype = CHOLMOD_REAL;
     int ok = cholmod_factorize(&s->A, s->L, &s->c);
@@ -287,7 +356,10 @@ int pfs_factor(pfs *s, const double *a, int *minor)
     if (s->c.status == CHOLMOD_NOT_POSDEF || s->L->minor < s->L->n) return 1;
     if (!ok || s->c.status < 0) return -1;
     const int ng = s->ng, ni = s->ni;
-    if (ng == 0) return 0;
+    if (ng == 0) {
+        pack(s);
+        return 0;
+    }
     memset(s->Lgg, 0, sizeof(double) * (size_t)ng * (size_t)ng);
     const int *Super = s->L->super, *Lpi = s->L->pi, *Lpx = s->L->px, *Ls = s->L->s;
     const double *Lx = s->L->x;
@@ -302,6 +374,7 @@ int pfs_factor(pfs *s, const double *a, int *minor)
                 col[Ls[psi + r] - ni] = Lx[psx + (size_t)jj * nsrow + r];
         }
     }
+    pack(s);
     return 0;
 }
 
@@ -328,10 +401,11 @@ int pfs_schur(pfs *s, double *T)
  * condensed right-hand side b_G - A_GI A_II^-1 b_I. The sweep is kept for pfs_expand. */
 int pfs_condense(pfs *s, const double *b, double *g)
 {
+    if (!s->packed) return -1;      /* no factor (or a failed one) to solve with */
     const int *P = (const int *)s->L->Perm;
     double *bx = s->y;
     for (int k = 0; k < s->n; k++) bx[k] = b[P[k]];
-    LSOLVE(s->L, bx, s->w);
+    LSOLVE(s, bx, s->w);
     const int ng = s->ng, inc = 1;
     if (ng == 0) return 0;
     memcpy(s->t, bx + s->ni, sizeof(double) * (size_t)ng);
@@ -344,6 +418,7 @@ int pfs_condense(pfs *s, const double *b, double *g)
  * order): x (n, the caller's order) = A_r^-1-consistent solution, x_G = xg. */
 int pfs_expand(pfs *s, const double *xg, double *x)
 {
+    if (!s->packed) return -1;
     const int ng = s->ng, inc = 1;
     double *bx = s->y;
     if (ng > 0) {
@@ -351,7 +426,7 @@ int pfs_expand(pfs *s, const double *xg, double *x)
         dtrmv_("L", "T", "N", &ng, s->Lgg, &ng, s->t, &inc);
         memcpy(bx + s->ni, s->t, sizeof(double) * (size_t)ng);
     }
-    LTSOLVE(s->L, bx, s->w);
+    LTSOLVE(s, bx, s->w);
     const int *P = (const int *)s->L->Perm;
     for (int k = 0; k < s->n; k++) x[P[k]] = bx[k];
     return 0;
