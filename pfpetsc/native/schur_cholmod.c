@@ -59,10 +59,11 @@ typedef struct {
  *   waited for the latency of its last FMA (this sweep took 4.3-4.4 ms against the forward
  *   one's 2.7-2.8 at 66k rows; 3.6-3.7 with four);
  * - the forward sweep's updates are vectorized (omp simd).
- * Measured on the same-problem plate's u-operator (66k rows, METIS; scripts/bench/
- * factor_choice.py and a C harness): one solve 5.8-6.0 ms against 7.0-7.2 ms with the
- * unpacked factor and one accumulator, and 8.7-9.0 ms with cholmod_solve; 30.0 against
- * 33.8 ms at 264k rows. Another summation order, the same result to round-off.
+ * Measured on the same-problem plate's u-operator (66k rows, METIS): in a C harness the
+ * sweeps took 5.8-6.0 ms against 7.0-7.2 ms on the unpacked factor with one accumulator
+ * (the baseline loops 8.7-9.0 ms), 30.0 against 33.8 ms at 264k rows; through KSPSolve
+ * (scripts/bench/factor_choice.py) 6.4-6.8 ms against 10.5 ms for PETSc's CHOLMOD solve,
+ * 29 against 46 ms at 264k. Another summation order, the same result to round-off.
  * w: the supernode's rows. Compiled twice, for AVX2 + FMA and for the baseline, and chosen
  * at run time. */
 #define PFS_SWEEPS(SUFFIX, ATTR, DOT)                                                    \
@@ -322,8 +323,6 @@ fail_quiet:
     return NULL;
 }
 
-/* Numeric factorization with the values `a` (in the pattern's CSR order) and the interface
- * block of the factor. 0, 1 (not positive definite: *minor is the failing column), -1. */
 /* Each supernode's columns from their diagonal down, moved to the front in place: column
  * j of supernode k (rows j..nr-1) to pp[k] + sum_{q<j} (nr - q). Every entry moves to a
  * lower or equal position and the moves run in increasing order, so no entry is
@@ -344,6 +343,8 @@ static void pack(pfs *s)
     s->packed = 1;
 }
 
+/* Numeric factorization with the values `a` (in the pattern's CSR order) and the interface
+ * block of the factor. 0, 1 (not positive definite: *minor is the failing column), -1. */
 int pfs_factor(pfs *s, const double *a, int *minor)
 {
     s->packed = 0;      /* CHOLMOD writes its own layout (and a failure leaves it so) */
@@ -432,7 +433,6 @@ int pfs_expand(pfs *s, const double *xg, double *x)
     return 0;
 }
 
-/* entries of the factor (its memory) */
 /* The interior's ordering (CHOLMOD_AMD 2, CHOLMOD_METIS 3, ...) and the interior factor's
  * entries with AMD and with METIS (-1 where not tried) */
 int pfs_ordering(pfs *s, double *lnz_amd, double *lnz_metis)
@@ -441,6 +441,7 @@ int pfs_ordering(pfs *s, double *lnz_amd, double *lnz_metis)
     *lnz_metis = s->lnz_metis;
     return s->ordering;
 }
+/* entries of the factor (its memory) */
 double pfs_factor_entries(pfs *s) { return s->L->is_super ? (double)s->L->xsize : (double)s->L->nzmax; }
 
 /* The dense interface Schur complement: Cholesky in place (lower), and solves with it. */
