@@ -36,10 +36,12 @@ def p1_gradients(x: np.ndarray):
     return 0.5 * det, dN
 
 
-def mean_square_linear(f: np.ndarray) -> np.ndarray:
-    """Exact mean over a triangle of f^2 for f linear with vertex values f (n, 3)."""
-    return (np.einsum("ni,ni->n", f, f) + f[:, 0] * f[:, 1] + f[:, 0] * f[:, 2]
-            + f[:, 1] * f[:, 2]) / 6.0
+def mean_square_linear(f: np.ndarray, axis: int = 1) -> np.ndarray:
+    """Exact mean over a triangle of f^2 for f linear with vertex values f (the 3 vertices
+    along `axis`): (sum f_i^2 + (sum f_i)^2) / 12. Component rows (axis 0, shape (3, n))
+    are the fast layout: a quarter of the time of (n, 3) at 65k cells."""
+    s = np.sum(f, axis=axis)
+    return (np.sum(f * f, axis=axis) + s * s) / 12.0
 
 
 def _same(a: np.ndarray | None, b: np.ndarray | None) -> bool:
@@ -146,11 +148,6 @@ class BulkOperator:
         eps[2] = np.einsum("an,an->n", self.gy, ux) + np.einsum("an,an->n", self.gx, uy)
         return eps
 
-    def vertex_damage(self, d: np.ndarray | None) -> np.ndarray:
-        if d is None or self.ddofs is None:
-            return np.zeros((len(self.area), 3))
-        return np.where(self.ddofs >= 0, d[np.maximum(self.ddofs, 0)], 0.0)
-
     def degradation(self, d: np.ndarray | None) -> np.ndarray:
         """Mean of g(d) = (1-d)^2 + k over each triangle; 1 where the material cannot crack
         (read-only). The last one is kept: the damage is fixed through a u-solve, whose
@@ -163,13 +160,8 @@ class BulkOperator:
             c = np.flatnonzero(self.cracking)
             self._crack_cells = (c, np.ascontiguousarray(self.ddofs[c].T)) if len(c) else ()
         if self._crack_cells:
-            c, dd = self._crack_cells
-            # the exact mean of a^2 for a = 1 - d linear: (sum a_i^2 + (sum a_i)^2) / 12
-            # (mean_square_linear), on component rows: a quarter of the time at 65k cells
-            a = 1.0 - d[dd]
-            s = a[0] + a[1] + a[2]
-            a *= a
-            g[c] = (a[0] + a[1] + a[2] + s * s) / 12.0 + self.k
+            c, dd = self._crack_cells      # dd: (3, n) damage dofs, component rows
+            g[c] = mean_square_linear(1.0 - d[dd], axis=0) + self.k
         g.setflags(write=False)
         self._g = (None if d is None else d.copy(), g)
         return g
